@@ -1,0 +1,9 @@
+"""galton: particles falling through a lattice of pins, by DEM and by a nonlinear map."""
+
+__version__ = "0.1.0"
+
+from .config import load_config  # noqa: E402
+from .geometry import Board  # noqa: E402
+from .map_model import MapParams, run_map  # noqa: E402
+
+__all__ = ["Board", "MapParams", "load_config", "run_map", "__version__"]

@@ -1,0 +1,219 @@
+"""Diffusion coefficient from time histories: mean square displacement and Green-Kubo.
+
+Input units are metres, metres per second and seconds (or rows, for map ensembles, with
+``dt = 1``); outputs are m²/s (or m²/row). The one-dimensional forms are used:
+``MSD(τ) → 2 D τ`` and ``D = ∫ VACF dτ``. ``convention="reference"`` reproduces the
+reference study's three-dimensional factors applied to x alone (``MSD/6τ`` and ``⅓ ∫ VACF``).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import integrate, stats
+
+from .correlation import as_padded, ensemble_mean, per_series
+
+#: Factor k in D = slope / k for the MSD and in D = (1/m) ∫ VACF for each convention.
+CONVENTIONS = {"standard": (2.0, 1.0), "reference": (6.0, 3.0)}
+BOOTSTRAP_SAMPLES = 200
+
+
+def _factors(convention):
+    if convention not in CONVENTIONS:
+        raise ValueError(f"convention must be one of {', '.join(CONVENTIONS)}, not {convention!r}")
+    return CONVENTIONS[convention]
+
+
+@dataclass(frozen=True)
+class MsdResult:
+    """Mean square displacement and the diffusion coefficient fitted to it.
+
+    Attributes
+    ----------
+    lag : ndarray, shape (n_lags,)
+        Lag τ (s, or rows).
+    msd : ndarray, shape (n_lags,)
+        Ensemble mean of the time-origin-averaged MSD (m²).
+    stderr : ndarray, shape (n_lags,)
+        Its standard error across trajectories (m²).
+    count : ndarray, shape (n_lags,)
+        Trajectories reaching each lag.
+    fit_window : tuple of float
+        (τ_start, τ_end) of the linear fit (s).
+    slope, intercept : float
+        Fit MSD ≈ slope τ + intercept (m²/s, m²).
+    diffusion : float
+        D = slope / 2 (m²/s), or slope / 6 under the reference convention.
+    diffusion_stderr : float
+        Standard error of D from a bootstrap over trajectories (m²/s).
+    fit_stderr : float
+        The regression's own standard error of D (m²/s); smaller, as MSD points correlate.
+    """
+
+    lag: np.ndarray
+    msd: np.ndarray
+    stderr: np.ndarray
+    count: np.ndarray
+    fit_window: tuple
+    slope: float
+    intercept: float
+    diffusion: float
+    diffusion_stderr: float
+    fit_stderr: float
+
+
+@dataclass(frozen=True)
+class VacfResult:
+    """Velocity autocorrelation, its running Green-Kubo integral and the cutoff.
+
+    Attributes
+    ----------
+    lag : ndarray, shape (n_lags,)
+        Lag τ (s).
+    vacf : ndarray, shape (n_lags,)
+        ⟨v(t) v(t+τ)⟩ (m²/s²).
+    stderr : ndarray, shape (n_lags,)
+        Its standard error across trajectories (m²/s²).
+    running_integral : ndarray, shape (n_lags,)
+        ∫₀^τ VACF (m²/s), trapezoidal.
+    cutoff : float
+        Upper limit of the integral (s).
+    diffusion : float
+        D = ∫₀^cutoff VACF dτ (m²/s), or a third of it under the reference convention.
+    diffusion_stderr : float
+        Bootstrap standard error of D over trajectories (m²/s).
+    correlation_time : float
+        ∫₀^cutoff VACF / VACF(0) dτ (s).
+    correlation_time_stderr : float
+        Bootstrap standard error of the correlation time (s).
+    """
+
+    lag: np.ndarray
+    vacf: np.ndarray
+    stderr: np.ndarray
+    running_integral: np.ndarray
+    cutoff: float
+    diffusion: float
+    diffusion_stderr: float
+    correlation_time: float
+    correlation_time_stderr: float
+
+
+def _bootstrap_rows(n, seed=0, samples=BOOTSTRAP_SAMPLES):
+    rng = np.random.default_rng(seed)
+    return rng.integers(0, n, size=(samples, n))
+
+
+def msd_diffusion(positions, dt=1.0, fit_window=None, convention="standard", max_lag=None, seed=0):
+    """Mean square displacement of x and D from its long-lag slope.
+
+    The MSD is averaged over time origins within each trajectory, then over the
+    trajectories that reach each lag, and computed by FFT in O(N log N).
+
+    Parameters
+    ----------
+    positions : ndarray (n_traj, n_samples) or sequence of 1-D arrays
+        x of each trajectory at a fixed interval (m); NaN pads ended trajectories.
+    dt : float
+        Sampling interval (s; 1 for rows).
+    fit_window : (float, float), optional
+        Lag range of the linear fit (s). Default: 20 % to 50 % of the median trajectory
+        duration, the long-lag end where every lag still averages many origins.
+    convention : {"standard", "reference"}
+    max_lag : int, optional
+        Number of lags computed.
+    seed : int
+        Seed of the bootstrap.
+
+    Returns
+    -------
+    MsdResult
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> walks = np.cumsum(rng.normal(0, np.sqrt(2 * 0.5), (200, 400)), axis=1)
+    >>> r = msd_diffusion(walks)
+    >>> bool(abs(r.diffusion - 0.5) < 4 * r.diffusion_stderr)
+    True
+    """
+    msd_factor, _ = _factors(convention)
+    values, lengths = as_padded(positions)
+    per = per_series(values, lengths, "msd", max_lag)
+    mean, stderr, count = ensemble_mean(per)
+    lag = np.arange(per.shape[1]) * dt
+    if fit_window is None:
+        duration = np.median(lengths - 1) * dt
+        fit_window = (0.2 * duration, 0.5 * duration)
+    fit_window = (float(fit_window[0]), float(fit_window[1]))
+    in_window = (lag >= fit_window[0]) & (lag <= fit_window[1]) & (count > 0)
+    if in_window.sum() < 2:
+        raise ValueError(f"the MSD fit window {fit_window} holds fewer than two lags")
+    fit = stats.linregress(lag[in_window], mean[in_window])
+    window_per = per[:, in_window]
+    slopes = []
+    for rows in _bootstrap_rows(len(per), seed):
+        with np.errstate(invalid="ignore"):
+            sample = np.nanmean(window_per[rows], axis=0)
+        ok = np.isfinite(sample)
+        if ok.sum() >= 2:
+            slopes.append(np.polyfit(lag[in_window][ok], sample[ok], 1)[0])
+    return MsdResult(lag, mean, stderr, count, fit_window, float(fit.slope), float(fit.intercept),
+                     float(fit.slope / msd_factor), float(np.std(slopes, ddof=1) / msd_factor),
+                     float(fit.stderr / msd_factor))
+
+
+def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=None, seed=0):
+    """Velocity autocorrelation, D by the Green-Kubo integral and the correlation time.
+
+    Parameters
+    ----------
+    velocities : ndarray (n_traj, n_samples) or sequence of 1-D arrays
+        v_x of each trajectory at a fixed interval (m/s); NaN pads ended trajectories.
+    dt : float
+        Sampling interval (s).
+    cutoff : float, optional
+        Upper limit of the integrals (s). Default: the first lag at which the VACF lies
+        within two standard errors of zero, where the running integral has levelled off
+        and what follows is noise.
+    convention : {"standard", "reference"}
+    max_lag : int, optional
+    seed : int
+
+    Returns
+    -------
+    VacfResult
+    """
+    _, vacf_factor = _factors(convention)
+    values, lengths = as_padded(velocities)
+    per = per_series(values, lengths, "acf", max_lag)
+    mean, stderr, count = ensemble_mean(per)
+    lag = np.arange(per.shape[1]) * dt
+    finite = np.isfinite(mean)
+    running = np.full(mean.shape, np.nan)
+    running[finite] = integrate.cumulative_trapezoid(mean[finite], lag[finite], initial=0.0)
+    if cutoff is None:
+        noise = finite & (np.abs(mean) <= 2.0 * np.nan_to_num(stderr, nan=np.inf))
+        noise[0] = False
+        cutoff_index = int(np.argmax(noise)) if noise.any() else int(np.flatnonzero(finite)[-1])
+    else:
+        cutoff_index = int(np.clip(np.searchsorted(lag, float(cutoff), side="right") - 1, 1, len(lag) - 1))
+    if cutoff_index < 1:
+        raise ValueError("the VACF cutoff leaves nothing to integrate")
+    span = slice(0, cutoff_index + 1)
+
+    def integrals(curve):
+        area = integrate.trapezoid(curve[span], lag[span])
+        return area / vacf_factor, area / curve[0]
+
+    diffusion, correlation_time = integrals(mean)
+    boot = []
+    window_per = per[:, span]
+    for rows in _bootstrap_rows(len(per), seed):
+        with np.errstate(invalid="ignore"):
+            sample = np.nanmean(window_per[rows], axis=0)
+        if np.all(np.isfinite(sample)):
+            boot.append(integrals(sample))
+    boot = np.array(boot).reshape(-1, 2)
+    return VacfResult(lag, mean, stderr, running, float(lag[cutoff_index]), float(diffusion),
+                      float(np.std(boot[:, 0], ddof=1)), float(correlation_time), float(np.std(boot[:, 1], ddof=1)))

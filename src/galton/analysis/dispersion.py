@@ -1,0 +1,107 @@
+"""Dispersion of exit positions: the radial method, the exit variance and σ² per height.
+
+Inputs are displacements from the release point (m), times (s) and heights (m).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+#: Points of the radial curve used in its fit: those with N / N0 at most this.
+RADIAL_FIT_FRACTION = 0.95
+
+
+@dataclass(frozen=True)
+class RadialResult:
+    """The radial dispersion curve and its fit.
+
+    Attributes
+    ----------
+    r_squared : ndarray, shape (n,)
+        Sorted squared exit distances r² (m²).
+    log_ratio : ndarray, shape (n,)
+        ln(N0 / (N0 - N)) with N the drops within |x| < r (N0 in all).
+    fit_mask : ndarray of bool, shape (n,)
+        Points used in the fit (N / N0 ≤ 0.95: the last few carry a divergent logarithm).
+    slope, slope_stderr, intercept : float
+        r² ≈ slope ln(N0/(N0-N)) + intercept (m², m², m²); slope = 4 D t.
+    diffusion : float or None
+        slope / (4 t) (m²/s) when a residence time t was given, else None.
+    """
+
+    r_squared: np.ndarray
+    log_ratio: np.ndarray
+    fit_mask: np.ndarray
+    slope: float
+    slope_stderr: float
+    intercept: float
+    diffusion: float | None
+
+
+def radial_dispersion(displacement, residence_time=None):
+    """The radial dispersion method of packed-bed percolation experiments.
+
+    Sort |r| of the exit displacements; for each r let N be the number of drops within
+    |x| < r of N0 in all. For a two-dimensional isotropic Gaussian spread of variance
+    2 D t per axis, r² = 4 D t ln(N0 / (N0 - N)) exactly, so the slope is 4 D t and
+    D = slope / (4 t).
+
+    Applied to one-dimensional exit positions (a Galton board) the curve is not a straight
+    line: for a 1-D Gaussian of variance σ² the fitted slope over N/N0 ≤ 0.95 is about
+    1.22 σ² (intercept -0.27 σ²) instead of 2 σ², so D_radial ≈ 0.61 D (tested). Compare radial
+    slopes with radial slopes (map against DEM or experiment), as the reference study did;
+    for D itself prefer the exit variance.
+
+    Parameters
+    ----------
+    displacement : array_like, shape (n,) or (n, 2)
+        Exit displacements from the release point (m); rows of (x, y) for a 2-D spread.
+    residence_time : float, optional
+        Mean residence time t (s).
+
+    Returns
+    -------
+    RadialResult
+    """
+    displacement = np.asarray(displacement, dtype=float)
+    radius = np.abs(displacement) if displacement.ndim == 1 else np.hypot(*displacement.T)
+    radius = np.sort(radius[np.isfinite(radius)])
+    n0 = len(radius)
+    if n0 < 3:
+        raise ValueError("the radial method needs at least 3 drops")
+    # N(r_k) counts drops strictly inside r_k: with sorted radii and no ties, k of them.
+    inside = np.searchsorted(radius, radius, side="left")
+    log_ratio = np.log(n0 / (n0 - inside))
+    fit_mask = inside / n0 <= RADIAL_FIT_FRACTION
+    fit = stats.linregress(log_ratio[fit_mask], radius[fit_mask] ** 2)
+    diffusion = None if residence_time is None else float(fit.slope / (4.0 * residence_time))
+    return RadialResult(radius**2, log_ratio, fit_mask, float(fit.slope), float(fit.stderr), float(fit.intercept),
+                        diffusion)
+
+
+def variance_diffusion(displacement, residence_time):
+    """D from the exit variance, σ² = 2 D t (m²/s), and its standard error.
+
+    Parameters
+    ----------
+    displacement : array_like, shape (n,)
+        Exit displacements (m).
+    residence_time : float
+        Mean residence time t (s, or rows for the map model).
+
+    Returns
+    -------
+    (float, float)
+        D and its standard error, from the variance's error σ² sqrt(2/(n-1)) for
+        near-Gaussian data.
+    """
+    displacement = np.asarray(displacement, dtype=float)
+    variance = np.var(displacement, ddof=1)
+    d = variance / (2.0 * residence_time)
+    return float(d), float(d * np.sqrt(2.0 / (len(displacement) - 1)))
+
+
+def dispersion_per_height(displacement, height):
+    """σ² / (2 H): exit variance per unit board height (m), comparable across boards."""
+    return float(np.var(np.asarray(displacement, dtype=float), ddof=1) / (2.0 * height))

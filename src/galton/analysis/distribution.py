@@ -1,0 +1,122 @@
+"""Exit distribution: histogram, fitted Gaussian, moments, normality tests, shape flags.
+
+Input: exit displacements from the release point (m).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal, stats
+
+#: Shapiro-Wilk is defined for at most this many points; larger samples are thinned evenly.
+SHAPIRO_MAX = 5000
+
+
+@dataclass(frozen=True)
+class ExitDistribution:
+    """Summary of an exit distribution.
+
+    Attributes
+    ----------
+    bin_edges : ndarray, shape (n_bins + 1,)
+        Histogram bin edges (m).
+    counts : ndarray, shape (n_bins,)
+        Drops per bin.
+    mean, std : float
+        Maximum-likelihood Gaussian: mean and standard deviation (m).
+    skewness, excess_kurtosis : float
+        Sample moments (0 and 0 for a Gaussian).
+    normality : dict
+        Test name → {"statistic", "p_value"}: Shapiro-Wilk, D'Agostino-Pearson,
+        Kolmogorov-Smirnov against the fitted Gaussian, and Anderson-Darling (p-value
+        interpolated from its tables).
+    peaks : int
+        Modes of a kernel density estimate with prominence at least 10 % of its maximum.
+    multimodal : bool
+        More than one mode, or a U shape.
+    u_shaped : bool
+        The density at the median is below half the density's maximum away from it.
+    """
+
+    bin_edges: np.ndarray
+    counts: np.ndarray
+    mean: float
+    std: float
+    skewness: float
+    excess_kurtosis: float
+    normality: dict = field(default_factory=dict)
+    peaks: int = 1
+    multimodal: bool = False
+    u_shaped: bool = False
+
+
+def exit_distribution(displacement, bin_width=None):
+    """Histogram, Gaussian fit, moments, normality tests and shape flags.
+
+    Parameters
+    ----------
+    displacement : array_like, shape (n,)
+        Exit displacements from the release point (m), n ≥ 8.
+    bin_width : float, optional
+        Histogram bin width (m). Default: the Freedman-Diaconis rule.
+
+    Returns
+    -------
+    ExitDistribution
+    """
+    x = np.asarray(displacement, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) < 8:
+        raise ValueError("an exit distribution needs at least 8 drops")
+    if bin_width is not None:
+        if bin_width <= 0:
+            raise ValueError(f"bin width must be positive, not {bin_width}")
+        low = np.floor(x.min() / bin_width) * bin_width
+        edges = np.arange(low, x.max() + bin_width, bin_width)
+        if len(edges) < 2:
+            edges = np.array([low, low + bin_width])
+    else:
+        edges = np.histogram_bin_edges(x, bins="fd") if np.ptp(x) > 0 else np.array([x[0] - 0.5, x[0] + 0.5])
+    counts, edges = np.histogram(x, bins=edges)
+    mean, std = stats.norm.fit(x)
+    normality = {}
+    if np.ptp(x) > 0:
+        thinned = x[np.linspace(0, len(x) - 1, min(len(x), SHAPIRO_MAX)).astype(int)] if len(x) > SHAPIRO_MAX else x
+        w = stats.shapiro(thinned)
+        normality["shapiro_wilk"] = {"statistic": float(w.statistic), "p_value": float(w.pvalue)}
+        if len(x) >= 20:
+            k2 = stats.normaltest(x)
+            normality["dagostino_pearson"] = {"statistic": float(k2.statistic), "p_value": float(k2.pvalue)}
+        ks = stats.kstest(x, "norm", args=(mean, std))
+        normality["kolmogorov_smirnov"] = {"statistic": float(ks.statistic), "p_value": float(ks.pvalue)}
+        normality["anderson_darling"] = _anderson_darling(x)
+    peaks, u_shaped = _shape(x)
+    return ExitDistribution(edges, counts, float(mean), float(std), float(stats.skew(x)),
+                            float(stats.kurtosis(x)), normality, peaks, bool(peaks > 1 or u_shaped), u_shaped)
+
+
+def _shape(x):
+    """Number of prominent modes of a KDE and whether it is U-shaped."""
+    if np.ptp(x) == 0:
+        return 1, False
+    try:
+        kde = stats.gaussian_kde(x)
+    except (np.linalg.LinAlgError, ValueError):
+        return 1, False
+    grid = np.linspace(x.min(), x.max(), 512)
+    density = kde(grid)
+    padded = np.concatenate([[0.0], density, [0.0]])
+    peaks, _ = signal.find_peaks(padded, prominence=0.1 * density.max())
+    u_shaped = kde(np.median(x))[0] < 0.5 * density.max()
+    return max(1, len(peaks)), bool(u_shaped)
+
+
+def _anderson_darling(x):
+    """Anderson-Darling normality statistic and p-value (interpolated from its tables)."""
+    try:
+        ad = stats.anderson(x, dist="norm", method="interpolate")
+        return {"statistic": float(ad.statistic), "p_value": float(ad.pvalue)}
+    except TypeError:  # SciPy < 1.17 gives critical values only
+        ad = stats.anderson(x, dist="norm")
+        exceeded = ad.significance_level[ad.statistic > ad.critical_values]
+        return {"statistic": float(ad.statistic), "p_value": float(exceeded.min() / 100) if len(exceeded) else 0.15}

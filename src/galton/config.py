@@ -1,0 +1,202 @@
+"""Config files and presets → frozen parameter dataclasses. The only place units are parsed.
+
+A config is a TOML file with the sections ``[board]``, ``[release]``, ``[dem]`` and ``[map]``
+(see ``presets/njit-90.toml``). Missing keys take the reference board's values; unknown
+keys are refused with the nearest known key suggested.
+"""
+
+import copy
+import difflib
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from .dem.params import DemParams, make_dem_params
+from .errors import ConfigError
+from .geometry import LATTICES, Board
+from .map_model import MapParams
+from .release import RELEASE_Z, Release
+from .units import to_si
+
+PRESETS = ("njit-90", "njit-70")
+DEFAULT_PRESET = "njit-90"
+
+#: section -> key -> kind. Kinds are unit kinds of :mod:`galton.units`, or int/float/choice.
+SCHEMA = {
+    "board": {
+        "lattice": ("choice", LATTICES), "row_spacing": "length", "pin_pitch": "length",
+        "pin_diameter": "length", "particle_diameter": "length", "rows": "int", "width": "length",
+        "plate_gap": "length", "angle": "angle",
+    },
+    "release": {"offset": "length", "height": "length", "z": ("choice", RELEASE_Z)},
+    "dem": {
+        "drops": "int", "seed": "int", "density": "density", "restitution": "float",
+        "stiffness": "stiffness", "max_overlap": "fraction", "overlap_reference_speed": "speed",
+        "friction_pin": "float", "friction_plate": "float", "tangential_stiffness_ratio": "float",
+        "rolling_friction": "float", "steps_per_collision": "int", "time_step": "time",
+        "sample_interval": "time", "time_limit": "time",
+    },
+    "map": {"drops": "int", "seed": "int", "c": "length"},
+}
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything a run needs, in SI units, plus the user's settings for provenance."""
+
+    board: Board
+    release: Release
+    dem: DemParams
+    map: MapParams
+    dem_drops: int
+    dem_seed: int
+    settings: dict = field(default_factory=dict, compare=False, hash=False)
+    name: str = ""
+
+
+def preset_settings(name):
+    """The raw (unit-string) settings of a built-in preset, as a nested dict."""
+    if name not in PRESETS:
+        close = difflib.get_close_matches(name, PRESETS, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else f"; choose one of {', '.join(PRESETS)}"
+        raise ConfigError("preset", name, "no such preset" + hint)
+    text = resources.files("galton").joinpath(f"presets/{name}.toml").read_text()
+    return tomllib.loads(text)
+
+
+def preset_path(name):
+    """Path of a preset's TOML file inside the installed package (for users to copy)."""
+    preset_settings(name)
+    return Path(str(resources.files("galton").joinpath(f"presets/{name}.toml")))
+
+
+def load_config(source=None, overrides=None):
+    """Build a :class:`Config` from a preset name, a TOML path or a settings dict.
+
+    Parameters
+    ----------
+    source : str, Path, dict or None
+        A preset name (``"njit-90"``), a path to a TOML file, a nested settings dict, or
+        None for the default preset. Settings absent from a file or dict are taken from
+        the default preset.
+    overrides : dict, optional
+        ``{"section.key": value}`` applied last (what the command line sets).
+
+    Raises
+    ------
+    ConfigError
+        For an unreadable file, an unknown key, a malformed unit or an unphysical value.
+    """
+    name = DEFAULT_PRESET
+    settings = preset_settings(DEFAULT_PRESET)
+    if isinstance(source, dict):
+        user, name = source, "custom"
+    elif source is None or str(source) in PRESETS:
+        user, name = {}, str(source or DEFAULT_PRESET)
+        settings = preset_settings(name)
+    else:
+        path = Path(source)
+        if not path.is_file():
+            close = difflib.get_close_matches(str(source), PRESETS, n=1)
+            hint = f"; did you mean the preset '{close[0]}'?" if close else ""
+            raise ConfigError("config", str(source), "no such file or preset" + hint)
+        try:
+            user = tomllib.loads(path.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError("config", str(source), f"not valid TOML ({exc})") from None
+        name = path.stem
+    settings = _merge(settings, user)
+    for dotted, value in (overrides or {}).items():
+        section, key = dotted.split(".", 1)
+        _check_key(section, key)
+        settings.setdefault(section, {})[key] = value
+    return build_config(settings, name)
+
+
+def _merge(base, user):
+    merged = copy.deepcopy(base)
+    for section, values in user.items():
+        if section not in SCHEMA:
+            _unknown("", section, SCHEMA)
+        if not isinstance(values, dict):
+            raise ConfigError(section, values, "must be a [section] of keys")
+        for key, value in values.items():
+            _check_key(section, key)
+            merged.setdefault(section, {})[key] = value
+    return merged
+
+
+def _check_key(section, key):
+    if section not in SCHEMA:
+        _unknown("", section, SCHEMA)
+    if key not in SCHEMA[section]:
+        _unknown(section + ".", key, SCHEMA[section])
+
+
+def _unknown(prefix, key, known):
+    close = difflib.get_close_matches(key, list(known), n=1, cutoff=0.5)
+    hint = f"; did you mean '{prefix}{close[0]}'?" if close else f"; known: {', '.join(known)}"
+    raise ConfigError(prefix + key, "", "unknown key" + hint)
+
+
+def _value(settings, section, key, positive=True):
+    """One setting converted to SI; None when absent."""
+    raw = settings.get(section, {}).get(key)
+    if raw is None:
+        return None
+    kind = SCHEMA[section][key]
+    dotted = f"{section}.{key}"
+    if isinstance(kind, tuple):
+        if raw not in kind[1]:
+            close = difflib.get_close_matches(str(raw), kind[1], n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise ConfigError(dotted, raw, f"must be one of {', '.join(kind[1])}{hint}")
+        return raw
+    if kind == "int":
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise ConfigError(dotted, raw, "must be a whole number")
+        if raw < (0 if key == "seed" else 1):
+            raise ConfigError(dotted, raw, "must not be negative" if key == "seed" else "must be positive")
+        return raw
+    if kind == "float":
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise ConfigError(dotted, raw, "must be a plain number")
+        return float(raw)
+    value = to_si(dotted, raw, kind)
+    if positive and kind not in ("angle",) and value <= 0:
+        raise ConfigError(dotted, raw, "must be positive")
+    return value
+
+
+def build_config(settings, name=""):
+    """Turn a complete nested settings dict (unit strings) into a :class:`Config`."""
+
+    def get(section, key, default=None, positive=True):
+        value = _value(settings, section, key, positive)
+        return default if value is None else value
+
+    row_spacing = get("board", "row_spacing")
+    particle_diameter = get("board", "particle_diameter")
+    rows = get("board", "rows")
+    board = Board(
+        row_spacing=row_spacing,
+        pin_pitch=get("board", "pin_pitch", 2 * row_spacing),
+        pin_diameter=get("board", "pin_diameter"),
+        particle_diameter=particle_diameter,
+        rows=rows,
+        width=get("board", "width", (rows - 1) * row_spacing),
+        plate_gap=get("board", "plate_gap", 1.1 * particle_diameter),
+        angle=get("board", "angle"),
+        lattice=get("board", "lattice", "triangular"),
+    )
+    release = Release(offset=get("release", "offset", 0.0, positive=False),
+                      height=get("release", "height", 0.0, positive=False),
+                      z=get("release", "z", "mid-gap"))
+    dem_keys = [k for k in SCHEMA["dem"] if k not in ("drops", "seed")]
+    dem_kwargs = {k: _value(settings, "dem", k) for k in dem_keys}
+    dem = make_dem_params(particle_diameter, **{k: v for k, v in dem_kwargs.items() if v is not None})
+    map_params = MapParams(c=get("map", "c"), drops=get("map", "drops", 10000), seed=get("map", "seed", 0))
+    return Config(board=board, release=release, dem=dem, map=map_params,
+                  dem_drops=get("dem", "drops", 1500), dem_seed=get("dem", "seed", 0),
+                  settings=copy.deepcopy(settings), name=name)

@@ -1,0 +1,173 @@
+"""Board geometry: the pin lattice, plates, walls and the tilted gravity.
+
+Coordinates (SI, metres): x across the board (side walls at x = 0 and x = width), y along
+the board pointing up-board, z normal to the back plate (back plate at z = 0, cover plate at
+z = plate_gap). Row n (n = 0 is the top row, the first one a drop meets) lies at
+y = -n * row_spacing. The centre line x = width / 2 carries a pin of row 0, so a drop
+released on it meets a pin head-on and its small random offset picks the side.
+
+Triangular lattice: row n has pins at x = centre + (k + (n mod 2) / 2) * pin_pitch.
+Rectangular lattice: no offset. Only pins with 0 <= x <= width exist.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+
+STANDARD_GRAVITY = 9.80665  # m/s^2
+LATTICES = ("triangular", "rectangular")
+
+
+@dataclass(frozen=True)
+class Board:
+    """A Galton board. All lengths in metres, the angle in radians.
+
+    Attributes
+    ----------
+    row_spacing : float
+        Vertical distance between rows, ``s`` (m).
+    pin_pitch : float
+        Distance between neighbouring pins of one row, ``p`` (m); ``2 s`` on the reference board.
+    pin_diameter : float
+        Pin (cylinder) diameter ``d_p`` (m).
+    particle_diameter : float
+        Sphere diameter ``d_b`` (m).
+    rows : int
+        Number of pin rows.
+    width : float
+        Distance between the side walls (m).
+    plate_gap : float
+        Distance between back and cover plate (m).
+    angle : float
+        Board angle from the horizontal, θ (rad); π/2 is a vertical board.
+    lattice : str
+        ``"triangular"`` (staggered rows) or ``"rectangular"``.
+    """
+
+    row_spacing: float
+    pin_pitch: float
+    pin_diameter: float
+    particle_diameter: float
+    rows: int
+    width: float
+    plate_gap: float
+    angle: float
+    lattice: str = "triangular"
+
+    def __post_init__(self):
+        validate_board(self)
+
+    @property
+    def contact_distance(self):
+        """``a = (d_p + d_b) / 2``: centre distance at which sphere and pin touch (m)."""
+        return 0.5 * (self.pin_diameter + self.particle_diameter)
+
+    @property
+    def height(self):
+        """Distance from the first to the last row, ``(rows - 1) s`` (m)."""
+        return (self.rows - 1) * self.row_spacing
+
+    @property
+    def centre_x(self):
+        """x of the centre line, where drops are released (m)."""
+        return 0.5 * self.width
+
+    @property
+    def row_offset(self):
+        """Shift of odd rows as a fraction of the pitch: 1/2 (triangular) or 0."""
+        return 0.5 if self.lattice == "triangular" else 0.0
+
+    def gravity(self, g=STANDARD_GRAVITY):
+        """Gravity in board coordinates, ``g (0, -sin θ, -cos θ)`` (m/s²), shape (3,)."""
+        return g * np.array([0.0, -np.sin(self.angle), -np.cos(self.angle)])
+
+    def in_plane_gravity(self, g=STANDARD_GRAVITY):
+        """``g∥ = g sin θ`` (m/s²): the part of gravity that drives the fall."""
+        return g * np.sin(self.angle)
+
+    def row_pin_range(self, parity):
+        """Lowest and highest pin index k of a row of this parity (0 even, 1 odd)."""
+        shift = parity * self.row_offset
+        k_low = int(np.ceil(-self.centre_x / self.pin_pitch - shift - 1e-9))
+        k_high = int(np.floor((self.width - self.centre_x) / self.pin_pitch - shift + 1e-9))
+        return k_low, k_high
+
+    def pin_positions(self):
+        """Centres of all pins.
+
+        Returns
+        -------
+        ndarray, shape (n_pins, 3)
+            Columns: row index, x (m), y (m).
+        """
+        blocks = []
+        for parity in (0, 1):
+            k_low, k_high = self.row_pin_range(parity)
+            row_index = np.arange(parity, self.rows, 2)
+            k = np.arange(k_low, k_high + 1)
+            rr, kk = np.meshgrid(row_index, k, indexing="ij")
+            x = self.centre_x + (kk + parity * self.row_offset) * self.pin_pitch
+            blocks.append(np.column_stack([rr.ravel(), x.ravel(), -rr.ravel() * self.row_spacing]))
+        pins = np.concatenate(blocks)
+        return pins[np.lexsort((pins[:, 1], pins[:, 0]))]
+
+
+def validate_board(board):
+    """Refuse a board that cannot be built or that a particle cannot pass through.
+
+    Raises
+    ------
+    ConfigError
+        Naming the key, the value and the reason.
+    """
+    for key in ("row_spacing", "pin_pitch", "pin_diameter", "particle_diameter", "width", "plate_gap"):
+        value = getattr(board, key)
+        if not np.isfinite(value) or value <= 0:
+            raise ConfigError(f"board.{key}", _metres(value), "must be a positive length")
+    if int(board.rows) != board.rows or board.rows < 1:
+        raise ConfigError("board.rows", board.rows, "must be a positive whole number")
+    if board.lattice not in LATTICES:
+        raise ConfigError("board.lattice", board.lattice, f"must be one of {', '.join(LATTICES)}")
+    if not 0 < board.angle <= np.pi / 2 + 1e-12:
+        raise ConfigError("board.angle", f"{np.degrees(board.angle):g} deg", "must be in (0, 90] deg")
+    d_b = board.particle_diameter
+    in_row_gap = board.pin_pitch - board.pin_diameter
+    if in_row_gap <= d_b:
+        raise ConfigError(
+            "board.pin_pitch", _metres(board.pin_pitch),
+            f"the gap between pins of a row is {in_row_gap * 1e3:.4g} mm, "
+            f"{(d_b - in_row_gap) * 1e3:.4g} mm narrower than the particle ({d_b * 1e3:.4g} mm)",
+        )
+    if board.lattice == "triangular":
+        diagonal_gap = np.hypot(0.5 * board.pin_pitch, board.row_spacing) - board.pin_diameter
+        if diagonal_gap <= d_b:
+            raise ConfigError(
+                "board.row_spacing", _metres(board.row_spacing),
+                f"the diagonal gap between pins of neighbouring rows is {diagonal_gap * 1e3:.4g} mm, "
+                f"{(d_b - diagonal_gap) * 1e3:.4g} mm narrower than the particle ({d_b * 1e3:.4g} mm)",
+            )
+    if board.plate_gap <= d_b:
+        raise ConfigError(
+            "board.plate_gap", _metres(board.plate_gap),
+            f"the plates are {board.plate_gap * 1e3:.4g} mm apart, no wider than the particle ({d_b * 1e3:.4g} mm)",
+        )
+    if board.width <= d_b:
+        raise ConfigError("board.width", _metres(board.width), "the board is no wider than the particle")
+
+
+def _metres(value):
+    return f"{value:.6g} m"
+
+
+def board_attrs(board):
+    """The board facts analyses need, as flat dataset attributes (SI, unit-suffixed names)."""
+    return {
+        "rows": int(board.rows), "lattice": board.lattice, "height_m": board.height,
+        "width_m": board.width, "centre_x_m": board.centre_x, "row_spacing_m": board.row_spacing,
+        "pin_pitch_m": board.pin_pitch, "pin_diameter_m": board.pin_diameter,
+        "particle_diameter_m": board.particle_diameter, "contact_distance_m": board.contact_distance,
+        "plate_gap_m": board.plate_gap, "angle_deg": float(np.degrees(board.angle)),
+        "in_plane_gravity_m_s2": float(board.in_plane_gravity()), "row_offset": board.row_offset,
+    }

@@ -1,0 +1,126 @@
+"""Files in and out: ensemble data (Zarr), CSV tables, the summary JSON and VTK export.
+
+Kernels and analyses never touch files; this module and the CLI do.
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+
+def save_ensemble(ds, path):
+    """Write an ensemble dataset to a Zarr store at ``path`` (replacing it)."""
+    ds.to_zarr(str(path), mode="w", consolidated=False)
+
+
+def load_ensemble(path):
+    """Open an ensemble written by galton (Zarr store or NetCDF file), lazily."""
+    path = Path(path)
+    if path.suffix == ".nc":
+        return xr.open_dataset(path)
+    return xr.open_zarr(str(path), consolidated=False)
+
+
+def _plain(value):
+    """JSON-ready Python value: numpy scalars and arrays to Python, NaN to None."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.floating, float)):
+        return None if not math.isfinite(float(value)) else float(value)
+    return value
+
+
+def write_summary(summary, path):
+    """Write a summary dict as indented JSON (SI units; NaN becomes null)."""
+    Path(path).write_text(json.dumps(_plain(summary), indent=2) + "\n")
+
+
+def read_summary(path):
+    """Read a summary JSON file into a dict ({} if absent)."""
+    path = Path(path)
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def write_exit_csv(ds, path):
+    """One row per drop: index, release and exit x (m, from the centre line), displacement,
+    and the model's per-drop extras (regime; or residence time, exited, pin contacts)."""
+    columns = {"drop": ds["drop"].values, "release_x_m": ds.release_x.values, "exit_x_m": ds.exit_x.values,
+               "displacement_m": (ds.exit_x - ds.release_x).values}
+    for name, unit in (("regime", ""), ("residence_time", "_s"), ("exited", ""), ("pin_contacts", "")):
+        if name in ds:
+            columns[name + unit] = ds[name].values
+    table = np.column_stack([np.asarray(v, dtype=float) for v in columns.values()])
+    formats = ["%d" if name in ("drop", "regime", "exited", "pin_contacts") else "%.9e" for name in columns]
+    np.savetxt(path, table, delimiter=",", header=",".join(columns), comments="", fmt=formats)
+
+
+def write_pins_csv(board, path):
+    """All pin centres: row, x (m), y (m)."""
+    np.savetxt(path, board.pin_positions(), delimiter=",", header="row,x_m,y_m", comments="",
+               fmt=["%d", "%.9e", "%.9e"])
+
+
+HISTORY = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
+
+
+def write_trajectory_csv(ds, drop, path):
+    """One DEM drop's sampled history: t (s), position (m), velocity (m/s), ω (rad/s)."""
+    one = ds.sel(drop=drop)
+    n = int(one.n_samples)
+    columns = [one.time.values[:n]] + [one[name].values[:n] for name in HISTORY]
+    header = "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,wx_rad_s,wy_rad_s,wz_rad_s"
+    np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.9e")
+
+
+def write_vtp(board, path, trajectories=()):
+    """VTK XML PolyData (.vtp, opens in ParaView): each pin a line across the plate gap,
+    and each trajectory (an (n, 3) array of x, y, z in m) a polyline."""
+    pins = board.pin_positions()
+    points = [np.column_stack([pins[:, 1], pins[:, 2], np.zeros(len(pins))]),
+              np.column_stack([pins[:, 1], pins[:, 2], np.full(len(pins), board.plate_gap)])]
+    n_pins = len(pins)
+    connectivity = [np.column_stack([np.arange(n_pins), np.arange(n_pins) + n_pins]).ravel()]
+    offsets = [2 * np.arange(1, n_pins + 1)]
+    kind = [np.zeros(n_pins, dtype=int)]
+    start = 2 * n_pins
+    for number, path_points in enumerate(trajectories, start=1):
+        path_points = np.asarray(path_points, dtype=float)
+        path_points = path_points[np.all(np.isfinite(path_points), axis=1)]
+        points.append(path_points)
+        connectivity.append(start + np.arange(len(path_points)))
+        offsets.append(np.array([offsets[-1][-1] + len(path_points)]))
+        kind.append(np.array([number]))
+        start += len(path_points)
+    xyz, conn = np.concatenate(points), np.concatenate(connectivity)
+    offs, kinds = np.concatenate(offsets), np.concatenate(kind)
+
+    def text(array, fmt):
+        return " ".join(fmt % v for v in np.ravel(array))
+
+    Path(path).write_text(f"""<?xml version="1.0"?>
+<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian">
+  <PolyData>
+    <Piece NumberOfPoints="{len(xyz)}" NumberOfVerts="0" NumberOfLines="{len(offs)}" NumberOfStrips="0" NumberOfPolys="0">
+      <Points>
+        <DataArray type="Float64" NumberOfComponents="3" format="ascii">{text(xyz, "%.7e")}</DataArray>
+      </Points>
+      <Lines>
+        <DataArray type="Int64" Name="connectivity" format="ascii">{text(conn, "%d")}</DataArray>
+        <DataArray type="Int64" Name="offsets" format="ascii">{text(offs, "%d")}</DataArray>
+      </Lines>
+      <CellData Scalars="trajectory">
+        <DataArray type="Int32" Name="trajectory" format="ascii">{text(kinds, "%d")}</DataArray>
+      </CellData>
+    </Piece>
+  </PolyData>
+</VTKFile>
+""")

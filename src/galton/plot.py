@@ -1,0 +1,142 @@
+"""Figures. The only module that imports matplotlib; each function takes ``ax=None`` and
+returns the Axes. Axes are labelled in cm and seconds, as reports are."""
+
+import numpy as np
+from matplotlib.collections import EllipseCollection
+from matplotlib.figure import Figure
+from scipy import stats
+
+CM = 100.0  # metres -> centimetres
+
+
+def new_axes(width=6.4, height=4.8):
+    """A fresh Figure (Agg-backed, no pyplot state) and its Axes."""
+    fig = Figure(figsize=(width, height), dpi=100, layout="constrained")
+    return fig.add_subplot()
+
+
+def save(ax, path):
+    """Save the Axes' figure as PNG."""
+    ax.figure.savefig(path, dpi=100)
+
+
+def plot_pins(board, ax=None, x_range=None, y_range=None):
+    """Draw the pins (circles of the pin diameter) within an optional window (m)."""
+    ax = ax or new_axes()
+    pins = board.pin_positions()
+    keep = np.ones(len(pins), dtype=bool)
+    if x_range is not None:
+        keep &= (pins[:, 1] >= x_range[0]) & (pins[:, 1] <= x_range[1])
+    if y_range is not None:
+        keep &= (pins[:, 2] >= y_range[0]) & (pins[:, 2] <= y_range[1])
+    size = np.full(keep.sum(), board.pin_diameter * CM)
+    ax.add_collection(EllipseCollection(size, size, 0.0, units="xy", offsets=pins[keep, 1:] * CM,
+                                        offset_transform=ax.transData, facecolors="0.55", edgecolors="none"))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    return ax
+
+
+def plot_trajectory(board, x, y, ax=None, label=None, margin=None):
+    """A trajectory (x, y in board coordinates, m) drawn over the pins around it."""
+    ax = ax or new_axes(5.0, 8.0)
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    margin = 3 * board.pin_pitch if margin is None else margin
+    x_range = (x.min() - margin, x.max() + margin)
+    y_range = (min(y.min(), -board.height) - board.row_spacing, y.max() + board.row_spacing)
+    plot_pins(board, ax, x_range, y_range)
+    ax.plot(x * CM, y * CM, color="tab:red", lw=0.8, label=label)
+    ax.plot(x[:1] * CM, y[:1] * CM, "o", color="tab:red", ms=4)
+    ax.set_xlim(x_range[0] * CM, x_range[1] * CM)
+    ax.set_ylim(y_range[0] * CM, y_range[1] * CM)
+    if label:
+        ax.legend(loc="lower right")
+    return ax
+
+
+def plot_exit_histogram(dist, ax=None, title=None):
+    """Exit histogram (probability density) with the fitted Gaussian."""
+    ax = ax or new_axes()
+    edges = dist.bin_edges
+    density = dist.counts / max(dist.counts.sum(), 1) / np.diff(edges)
+    ax.stairs(density / CM, edges * CM, fill=True, alpha=0.6, label=f"{dist.counts.sum()} drops")
+    grid = np.linspace(edges[0], edges[-1], 400)
+    if dist.std > 0:
+        ax.plot(grid * CM, stats.norm.pdf(grid, dist.mean, dist.std) / CM, "k-",
+                label=f"Gaussian, σ = {dist.std * CM:.3g} cm")
+    ax.set_xlabel("exit displacement (cm)")
+    ax.set_ylabel("probability density (1/cm)")
+    flag = " — multimodal" if dist.multimodal else ""
+    ax.set_title((title or "Exit distribution") + flag)
+    ax.legend()
+    return ax
+
+
+def plot_msd(msd, ax=None, time_unit="s"):
+    """MSD against lag with the fit window shaded and the fitted line."""
+    ax = ax or new_axes()
+    ax.plot(msd.lag, msd.msd * CM**2, lw=1, label="MSD")
+    ax.axvspan(*msd.fit_window, color="tab:orange", alpha=0.15, label="fit window")
+    lag = np.linspace(0, msd.fit_window[1], 50)
+    ax.plot(lag, (msd.slope * lag + msd.intercept) * CM**2, "--", color="tab:orange",
+            label=f"D = {msd.diffusion * CM**2:.3g} ± {msd.diffusion_stderr * CM**2:.2g} cm²/{time_unit}")
+    ax.set_xlabel(f"lag τ ({time_unit})")
+    ax.set_ylabel("MSD (cm²)")
+    ax.legend()
+    return ax
+
+
+def plot_vacf(vacf, ax=None):
+    """VACF with its running Green-Kubo integral (right axis) and the cutoff."""
+    ax = ax or new_axes()
+    ax.plot(vacf.lag, vacf.vacf * CM**2, lw=1, label="VACF")
+    ax.axhline(0, color="0.6", lw=0.5)
+    ax.axvline(vacf.cutoff, color="tab:red", ls=":", label=f"cutoff {vacf.cutoff:.3g} s")
+    ax.set_xlabel("lag τ (s)")
+    ax.set_ylabel("⟨vₓ(t) vₓ(t+τ)⟩ (cm²/s²)")
+    right = ax.twinx()
+    right.plot(vacf.lag, vacf.running_integral * CM**2, color="tab:green", lw=1)
+    right.set_ylabel("∫ VACF dτ (cm²/s)", color="tab:green")
+    ax.set_xlim(0, min(vacf.lag[-1], 5 * vacf.cutoff))
+    ax.set_title(f"D = {vacf.diffusion * CM**2:.3g} cm²/s, τ_c = {vacf.correlation_time:.3g} s")
+    ax.legend(loc="upper right")
+    return ax
+
+
+def plot_radial(radial, ax=None):
+    """r² against ln(N0/(N0-N)) with the fitted line."""
+    ax = ax or new_axes()
+    ax.plot(radial.log_ratio, radial.r_squared * CM**2, ".", ms=2, label="drops")
+    fit_x = radial.log_ratio[radial.fit_mask]
+    ax.plot(fit_x, (radial.slope * fit_x + radial.intercept) * CM**2, "-", color="tab:orange",
+            label=f"slope {radial.slope * CM**2:.3g} cm²")
+    ax.set_xlabel("ln(N₀ / (N₀ − N))")
+    ax.set_ylabel("r² (cm²)")
+    ax.legend()
+    return ax
+
+
+def plot_sweep(sweep, ax=None):
+    """Radial slope and exit σ against c, regime fractions, and the diffusive bound.
+
+    ``sweep`` is the dataset of :func:`galton.studies.c_sweep`.
+    """
+    ax = ax or new_axes(7.0, 5.0)
+    c = sweep.c.values / 0.0254
+    ax.plot(c, sweep.radial_slope.values * CM**2, "o-", label="radial slope (cm²)")
+    ax.plot(c, sweep.exit_std.values * CM, "s-", label="exit σ (cm)")
+    ax.axvline(sweep.attrs["c_bound_m"] / 0.0254, color="k", ls="--", label="diffusive bound")
+    ax.set_xlabel("c (in)")
+    ax.set_ylabel("slope (cm²), σ (cm)")
+    right = ax.twinx()
+    for name in ("periodic_bounded", "drifting"):
+        right.plot(c, sweep[f"fraction_{name}"].values, ":", label=f"fraction {name}")
+    right.set_ylabel("fraction of drops")
+    right.set_ylim(0, 1.05)
+    lines = ax.get_legend_handles_labels()
+    more = right.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="upper left", fontsize=8)
+    return ax

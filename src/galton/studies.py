@@ -1,0 +1,40 @@
+"""Studies built from many ensembles (SPEC §5)."""
+
+import numpy as np
+import xarray as xr
+
+from .analysis.dispersion import radial_dispersion
+from .map_model import REGIMES, MapParams, diffusive_bound, run_map
+
+
+def c_sweep(board, release, c_values, drops, seed=0):
+    """Map ensembles over a range of kick amplitudes.
+
+    Parameters
+    ----------
+    board, release : Board, Release
+    c_values : array_like
+        Kick amplitudes (m).
+    drops, seed : int
+
+    Returns
+    -------
+    xarray.Dataset
+        Over ``c`` (m): ``exit_mean``, ``exit_std`` (m), ``radial_slope`` (m²) and
+        ``fraction_<regime>``; the attribute ``c_bound_m`` is the diffusive bound.
+    """
+    c_values = np.asarray(c_values, dtype=float)
+    rows = {name: [] for name in ("exit_mean", "exit_std", "radial_slope", *(f"fraction_{r}" for r in REGIMES))}
+    for c in c_values:
+        ds = run_map(board, release, MapParams(c=float(c), drops=drops, seed=seed))
+        displacement = (ds.exit_x - ds.release_x).values
+        rows["exit_mean"].append(displacement.mean())
+        rows["exit_std"].append(displacement.std(ddof=1))
+        rows["radial_slope"].append(radial_dispersion(displacement).slope)
+        for code, name in enumerate(REGIMES):
+            rows[f"fraction_{name}"].append(np.mean(ds.regime.values == code))
+    units = {"exit_mean": "m", "exit_std": "m", "radial_slope": "m2"}
+    return xr.Dataset({k: ("c", np.array(v), {"units": units.get(k, "1")}) for k, v in rows.items()},
+                      coords={"c": ("c", c_values, {"units": "m"})},
+                      attrs={"c_bound_m": diffusive_bound(board.contact_distance, board.pin_pitch),
+                             "drops": drops, "seed": seed, "rows": board.rows})

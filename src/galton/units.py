@@ -1,0 +1,79 @@
+"""Unit conversion at the edge: every user quantity becomes an SI float here, once.
+
+Lengths accept any pint spelling (``"1/8 in"``, ``"3.175 mm"``, ``"0.3175 cm"``). A bare
+number is refused for a dimensional quantity: on a board built in inches and simulated in
+metres, a unitless length is more often a mistake than a convenience.
+"""
+
+import pint
+
+from .errors import ConfigError
+
+ureg = pint.UnitRegistry()
+
+#: pint dimensionality of each kind of quantity the config uses, and an example for errors.
+DIMENSIONS = {
+    "length": ("[length]", "3.175 mm"),
+    "angle": ("", "90 deg"),
+    "time": ("[time]", "1 ms"),
+    "speed": ("[length] / [time]", "1 m/s"),
+    "density": ("[mass] / [length] ** 3", "7900 kg/m^3"),
+    "stiffness": ("[mass] / [time] ** 2", "5e5 N/m"),
+    "fraction": ("", "0.5 %"),
+}
+
+
+def to_si(key, value, kind):
+    """Convert a user quantity to a float in SI units (metres, seconds, radians, ...).
+
+    Parameters
+    ----------
+    key : str
+        Dotted config name, used in the error message.
+    value : str or float
+        A string with a unit (``"5/32 in"``). Plain numbers are accepted only for
+        ``kind="fraction"`` (taken as a fraction, not percent) and ``kind="angle"`` is
+        never unitless.
+    kind : str
+        One of :data:`DIMENSIONS`.
+
+    Returns
+    -------
+    float
+        The value in SI base units (radians for angles, a pure number for fractions).
+
+    Raises
+    ------
+    ConfigError
+        If the string does not parse, has no unit, or has the wrong dimension.
+    """
+    dimensionality, example = DIMENSIONS[kind]
+    if isinstance(value, bool):
+        raise ConfigError(key, value, f"expected a {kind} such as '{example}'")
+    if isinstance(value, (int, float)):
+        if kind == "fraction":
+            return float(value)
+        raise ConfigError(key, value, f"a {kind} needs a unit, e.g. '{example}'")
+    if not isinstance(value, str):
+        raise ConfigError(key, value, f"expected a {kind} such as '{example}'")
+    try:
+        quantity = ureg.Quantity(value.strip())
+    except Exception as exc:  # pint raises several unrelated types for bad strings
+        raise ConfigError(key, value, f"not a quantity ({type(exc).__name__}); write e.g. '{example}'") from None
+    if not isinstance(quantity, pint.Quantity):
+        quantity = ureg.Quantity(float(quantity))
+    if kind == "angle":
+        if quantity.unitless:
+            raise ConfigError(key, value, f"an angle needs a unit, e.g. '{example}'")
+        if not quantity.check(""):
+            raise ConfigError(key, value, f"not an angle; write e.g. '{example}'")
+        return float(quantity.to("radian").magnitude)
+    if kind == "fraction":
+        if not quantity.check(""):
+            raise ConfigError(key, value, f"not a fraction; write e.g. '{example}'")
+        return float(quantity.to("").magnitude)
+    if quantity.unitless:
+        raise ConfigError(key, value, f"a {kind} needs a unit, e.g. '{example}'")
+    if not quantity.check(dimensionality):
+        raise ConfigError(key, value, f"has units of {quantity.units:~}, not a {kind}; write e.g. '{example}'")
+    return float(quantity.to_base_units().magnitude)

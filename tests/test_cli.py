@@ -1,0 +1,109 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from galton.cli import main
+
+
+def galton(*args):
+    """Run the real command in a subprocess; return (exit status, stdout, stderr)."""
+    done = subprocess.run([sys.executable, "-m", "galton.cli", *args], capture_output=True, text=True, timeout=600)
+    return done.returncode, done.stdout, done.stderr
+
+
+@pytest.mark.parametrize("args, key", [
+    (["map", "--c=-0.3in"], "map.c"),
+    (["map", "--c", "0in"], "map.c"),
+    (["map", "--c", "0.3"], "map.c"),
+    (["map", "--c", "0.3 parsecz"], "map.c"),
+    (["map", "--c", "0.3 kg"], "map.c"),
+    (["map", "--drops", "0"], "map.drops"),
+    (["map", "--sweep", "0.1in:0.9in"], "--sweep"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, key):
+    status, out, err = galton(*args)
+    assert status == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert lines[0].startswith(f"galton: error: {key}")
+
+
+def test_unknown_config_key_suggests(tmp_path):
+    path = tmp_path / "board.toml"
+    path.write_text('[board]\nrow_spaceing = "5/32 in"\n')
+    status, _, err = galton("map", str(path))
+    assert status == 2 and "did you mean 'board.row_spacing'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_argparse_errors_are_one_line(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["map", "--drops", "many"])
+    assert exit_info.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("command", [[], ["map"], ["preset"], ["pins"]])
+def test_help_is_complete(command, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*command, "--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert "usage: galton" in text
+    if command == ["map"]:
+        for option in ("--c", "--drops", "--seed", "--out", "--sweep", "--preset"):
+            assert option in text
+
+
+def test_map_writes_every_output(tmp_path):
+    out = tmp_path / "run"
+    assert main(["map", "--preset", "njit-90", "--c", "0.3in", "--drops", "600", "--seed", "4", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("drops", "rows", "c_m", "exit_mean_m", "exit_std_m", "radial_slope_m2", "regime_fraction",
+                "c_bound_m", "wall_time_s"):
+        assert key in summary
+    assert summary["drops"] == 600 and summary["c_m"] == pytest.approx(0.3 * 0.0254)
+    assert set(summary["regime_fraction"]) == {"diffusive", "periodic_bounded", "drifting"}
+    assert sum(summary["regime_fraction"].values()) == pytest.approx(1.0)
+    lines = (out / "exits.csv").read_text().splitlines()
+    assert lines[0].startswith("drop,release_x_m,exit_x_m") and len(lines) == 601
+    from galton.io import load_ensemble
+
+    assert load_ensemble(out / "ensemble.zarr").sizes["drop"] == 600
+    for name in ("exit_histogram.png", "trajectory.png", "radial.png"):
+        _assert_png(out / name)
+
+
+def test_map_sweep(tmp_path):
+    out = tmp_path / "sweep"
+    assert main(["map", "--sweep", "0.1in:0.5in:0.2in", "--drops", "300", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [round(s["c_m"] / 0.0254, 6) for s in summary["sweep"]] == [0.1, 0.3, 0.5]
+    assert summary["c_bound_m"] == pytest.approx(0.2009 * 0.0254, rel=1e-3)
+    _assert_png(out / "sweep.png")
+
+
+def test_preset_copy_round_trips(tmp_path):
+    copy = tmp_path / "mine.toml"
+    assert main(["preset", "njit-70", "--copy", str(copy)]) == 0
+    from galton import load_config
+
+    assert load_config(copy).board == load_config("njit-70").board
+
+
+def test_pins_csv(tmp_path):
+    out = tmp_path / "pins.csv"
+    assert main(["pins", "--out", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    assert lines[0] == "row,x_m,y_m" and 4900 <= len(lines) - 1 <= 5100
+
+
+def _assert_png(path, min_size=(300, 200)):
+    from PIL import Image
+
+    with Image.open(path) as image:
+        assert image.format == "PNG"
+        assert image.size[0] >= min_size[0] and image.size[1] >= min_size[1]
+        extrema = image.convert("L").getextrema()
+        assert extrema[0] < extrema[1], "blank image"

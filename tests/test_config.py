@@ -1,0 +1,89 @@
+import pytest
+
+from galton import load_config
+from galton.config import preset_settings
+from galton.errors import ConfigError
+from galton.units import to_si
+
+INCH = 0.0254
+
+
+@pytest.mark.parametrize("text", ["1/8 in", "3.175 mm", "0.3175 cm", "0.003175 m"])
+def test_lengths_in_any_unit_are_the_same(text):
+    assert to_si("k", text, "length") == pytest.approx(0.125 * INCH, rel=1e-12)
+
+
+@pytest.mark.parametrize("value, reason", [
+    (3.0, "needs a unit"), ("3 kg", "not a length"), ("three in", "not a quantity"), ("1 deg", "not a length"),
+])
+def test_malformed_units_name_key_value_and_reason(value, reason):
+    with pytest.raises(ConfigError) as err:
+        to_si("board.pin_diameter", value, "length")
+    assert "board.pin_diameter" in str(err.value) and reason in str(err.value)
+
+
+def test_reference_preset_matches_spec(reference):
+    b = reference.board
+    assert b.row_spacing == pytest.approx(0.396875e-2)
+    assert b.pin_pitch == pytest.approx(2 * b.row_spacing)
+    assert b.contact_distance == pytest.approx(0.238125e-2)
+    assert b.height == pytest.approx(99 * b.row_spacing) and b.height == pytest.approx(39.29e-2, abs=1e-4)
+    assert b.rows == 100 and b.lattice == "triangular"
+    assert 4900 <= len(b.pin_positions()) <= 5100
+    assert reference.dem_drops == 1500 and reference.dem.restitution == 0.6
+
+
+def test_seventy_degree_gravity():
+    b = load_config("njit-70").board
+    g = b.gravity()
+    assert -g[1] == pytest.approx(9.2153, abs=1e-3) and -g[2] == pytest.approx(3.354, abs=1e-3)
+
+
+def test_unknown_key_suggests_the_near_one(tmp_path):
+    path = tmp_path / "b.toml"
+    path.write_text('[board]\npin_diamter = "1 mm"\n')
+    with pytest.raises(ConfigError, match=r"did you mean 'board.pin_diameter'"):
+        load_config(path)
+
+
+@pytest.mark.parametrize("override, key", [
+    ({"board.pin_diameter": "-1 mm"}, "board.pin_diameter"),
+    ({"board.rows": 0}, "board.rows"),
+    ({"map.c": "0 in"}, "map.c"),
+    ({"map.c": "-0.1 in"}, "map.c"),
+    ({"dem.restitution": 1.5}, "dem.restitution"),
+    ({"dem.restitution": 0.0}, "dem.restitution"),
+    ({"board.plate_gap": "3 mm"}, "board.plate_gap"),
+    ({"dem.time_step": "1 ms"}, "dem.time_step"),
+])
+def test_bad_values_are_refused_with_their_key(override, key):
+    with pytest.raises(ConfigError) as err:
+        load_config("njit-90", override)
+    assert str(err.value).startswith(key)
+
+
+def test_particle_that_cannot_pass_names_the_gap():
+    with pytest.raises(ConfigError) as err:
+        load_config("njit-90", {"board.particle_diameter": "7 mm"})
+    message = str(err.value)
+    assert message.startswith("board.pin_pitch") and "narrower than the particle" in message
+
+
+def test_diagonal_gap_is_checked():
+    with pytest.raises(ConfigError, match="diagonal gap"):
+        load_config("njit-90", {"board.row_spacing": "2 mm", "board.pin_pitch": "8 mm", "board.particle_diameter": "3 mm",
+                                "board.plate_gap": "4 mm"})
+
+
+def test_presets_parse_and_differ_only_in_angle_and_release():
+    a, b = preset_settings("njit-90"), preset_settings("njit-70")
+    diff = {(s, k) for s in a for k in a[s] if a[s][k] != b[s][k]}
+    assert diff == {("board", "angle"), ("release", "z")}
+
+
+def test_stiffness_from_overlap(reference):
+    dem, d = reference.dem, reference.board.particle_diameter
+    # ½ m v² = ½ K1 δ² at 1 m/s with δ = 0.5 % of d
+    assert dem.stiffness == pytest.approx(dem.mass * (1.0 / (0.005 * d)) ** 2)
+    assert dem.time_step <= dem.collision_time / 20
+    assert dem.sample_interval / dem.time_step == pytest.approx(round(dem.sample_interval / dem.time_step))
