@@ -70,7 +70,7 @@ def test_map_writes_every_output(tmp_path):
     assert lines[0].startswith("drop,release_x_m,exit_x_m") and len(lines) == 601
     from galton.io import load_ensemble
 
-    assert load_ensemble(out / "ensemble.zarr").sizes["drop"] == 600
+    assert load_ensemble(out / "ensemble.zarr").sizes["drop_id"] == 600
     for name in ("exit_histogram.png", "trajectory.png", "radial.png"):
         _assert_png(out / name)
 

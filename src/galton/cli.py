@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import PRESETS, load_config, preset_path
+from .config import PRESETS, load_config, preset_path, settings_to_toml
 from .errors import ConfigError
 from .units import to_si
 
@@ -49,24 +49,15 @@ def _sweep_values(text):
 
 
 def cmd_map(args):
-    from . import io, plot
-    from .analysis import analyze
+    from . import io, plot, report
     from .map_model import MapParams, run_map
     from .studies import c_sweep
 
-    overrides = {}
-    if args.c is not None:
-        overrides["map.c"] = args.c
-    if args.drops is not None:
-        overrides["map.drops"] = args.drops
-    if args.seed is not None:
-        overrides["map.seed"] = args.seed
+    overrides = {f"map.{key}": getattr(args, key) for key in ("c", "drops", "seed") if getattr(args, key) is not None}
     config = load_config(_source(args), overrides)
     board, release, params = config.board, config.release, config.map
-    residence_time = None if args.residence_time is None else to_si("--residence-time", args.residence_time, "time")
-    bin_width = None if args.bin_width is None else to_si("--bin-width", args.bin_width, "length")
-    out = Path(args.out or f"out/map-{config.name}")
-    out.mkdir(parents=True, exist_ok=True)
+    analysis = _analysis_options(args, rows=True)
+    out = _out_folder(args, f"out/map-{config.name}")
     started = time.perf_counter()
     if args.sweep:
         sweep = c_sweep(board, release, _sweep_values(args.sweep), params.drops, params.seed)
@@ -77,31 +68,91 @@ def cmd_map(args):
         io.write_summary(summary, out / "summary.json")
         sweep.to_netcdf(out / "sweep.nc")
         plot.save(plot.plot_sweep(sweep), out / "sweep.png")
-        print(f"c sweep: {len(sweep.c)} values x {params.drops} drops; bound c = {sweep.attrs['c_bound_m'] / 0.0254:.4f} in; wrote {out}")
+        print(f"c sweep: {len(sweep.c)} values x {params.drops} drops; "
+              f"diffusive bound c = {sweep.attrs['c_bound_m'] / 0.0254:.4f} in; wrote {out}")
         return 0
     keep = {"yes": True, "no": False}.get(args.trajectories, params.drops * board.rows <= AUTO_TRAJECTORY_VALUES)
     ds = run_map(board, release, params, trajectories=keep)
     wall = time.perf_counter() - started
-    ds.attrs["config_toml"] = _toml_text(config.settings)
-    ds.attrs["galton_version"] = __version__
-    summary, curves = analyze(ds, fit_window=_window(args.fit_window, "--fit-window", None),
-                              residence_time=residence_time, bin_width=bin_width)
-    summary["wall_time_s"] = wall
-    summary["seed"] = params.seed
-    io.write_summary(summary, out / "summary.json")
-    io.write_exit_csv(ds, out / "exits.csv")
+    ds.attrs.update({"config_toml": settings_to_toml(config.settings), "galton_version": __version__})
     io.save_ensemble(ds, out / "ensemble.zarr")
-    plot.save(plot.plot_exit_histogram(curves["distribution"], title=f"Map, c = {params.c / 0.0254:.3g} in"),
-              out / "exit_histogram.png")
-    plot.save(plot.plot_radial(curves["radial"]), out / "radial.png")
-    sample = ds if keep else run_map(board, release, MapParams(params.c, 1, params.seed), trajectories=True)
-    path = np.concatenate([[sample.release_x.values[0]], sample.trajectory.values[0]]) + board.centre_x
-    rows_y = np.concatenate([[board.contact_distance], -np.arange(board.rows) * board.row_spacing])
-    plot.save(plot.plot_trajectory(board, path, rows_y, label="drop 0"), out / "trajectory.png")
+    report.write_tables(ds, out, board)
+    (out / "summary.json").unlink(missing_ok=True)
+    summary = report.analyze_run(ds, out, board, extra={"wall_time_s": wall, "seed": params.seed}, **analysis)
+    if not keep:  # drop 0 alone, run again with its path: the same drop as in the ensemble
+        sample = run_map(board, release, MapParams(params.c, 1, params.seed), trajectories=True)
+        report.trajectory_figure(sample, board, out / "trajectory.png")
     fractions = ", ".join(f"{k} {v:.3f}" for k, v in summary["regime_fraction"].items())
     print(f"map: {params.drops} drops x {board.rows} rows in {wall:.2f} s; exit σ = {summary['exit_std_m'] * 100:.3f} cm; "
           f"{fractions}; wrote {out}")
     return 0
+
+
+def cmd_run(args):
+    from . import report
+    from .dem.runner import RunInterrupted, run_dem
+
+    overrides = {f"dem.{key}": getattr(args, key) for key in ("drops", "seed") if getattr(args, key) is not None}
+    config = load_config(_source(args), overrides)
+    analysis = _analysis_options(args)
+    out = _out_folder(args, f"out/dem-{config.name}")
+    store = out / "ensemble.zarr"
+    if store.exists() and not args.resume:
+        raise ConfigError("--out", str(out), "holds a run already; add --resume to complete it, or choose a new --out")
+    print(f"DEM: {config.dem_drops} drops on {config.name}, dt = {config.dem.time_step:.3g} s "
+          f"(t_c / {config.dem.collision_time / config.dem.time_step:.1f}); writing {out}", file=sys.stderr)
+    try:
+        ds = run_dem(config, store=store, resume=args.resume, batch_size=args.batch_size,
+                     progress=not args.no_progress)
+    except RunInterrupted as stop:
+        sys.stderr.write(f"galton: {stop}\n")
+        return 130
+    steps = int(ds.steps.sum())
+    extra = {"wall_time_s": ds.attrs["wall_time_s"], "ball_steps": steps,
+             "ball_steps_per_s": steps / ds.attrs["wall_time_s"] if ds.attrs["wall_time_s"] > 0 else None,
+             "seed": int(ds.attrs["seed"]), "time_step_s": config.dem.time_step}
+    report.write_tables(ds, out, config.board)
+    summary = report.analyze_run(ds, out, config.board, extra=extra, **analysis)
+    print(f"DEM: {summary['exited']} of {summary['drops']} drops exited; residence {summary.get('residence_time_mean_s', float('nan')):.3g} s; "
+          f"exit σ = {summary.get('exit_std_m', float('nan')) * 100:.3g} cm; wrote {out}")
+    return 0
+
+
+def cmd_analyze(args):
+    from . import io, report
+    from .config import config_from_toml
+
+    folder = Path(args.run_dir)
+    store = folder / "ensemble.zarr"
+    if not store.exists():
+        raise ConfigError("RUN_DIR", str(folder), "holds no ensemble.zarr (made by `galton run` or `galton map`)")
+    ds = io.load_ensemble(store)
+    if ds.attrs.get("model") == "dem" and "completed" in ds and not bool(ds.completed.all()):
+        raise ConfigError("RUN_DIR", str(folder), "the run is incomplete; finish it with `galton run --resume`")
+    config = config_from_toml(ds.attrs["config_toml"])
+    summary = report.analyze_run(ds, folder, config.board, **_analysis_options(args, rows=ds.attrs["model"] == "map"))
+    keys = [k for k in ("D_msd_m2_s", "D_vacf_m2_s", "D_radial_m2_s", "D_variance_m2_s", "D_msd_m2_row") if summary.get(k)]
+    print(", ".join(f"{k} = {summary[k]:.4g}" for k in keys) + f"; wrote {folder / 'summary.json'}")
+    return 0
+
+
+def _analysis_options(args, rows=False):
+    unit = None if rows else "time"
+    options = {"fit_window": _window(getattr(args, "fit_window", None), "--fit-window", unit),
+               "convention": getattr(args, "convention", "standard"),
+               "bin_width": None if getattr(args, "bin_width", None) is None else to_si("--bin-width", args.bin_width,
+                                                                                         "length")}
+    if getattr(args, "vacf_cutoff", None) is not None:
+        options["vacf_cutoff"] = to_si("--vacf-cutoff", args.vacf_cutoff, "time")
+    if getattr(args, "residence_time", None) is not None:
+        options["residence_time"] = to_si("--residence-time", args.residence_time, "time")
+    return options
+
+
+def _out_folder(args, default):
+    out = Path(args.out or default)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def _window(text, key, kind_unit):
@@ -117,16 +168,6 @@ def _window(text, key, kind_unit):
     if not 0 <= values[0] < values[1]:
         raise ConfigError(key, text, "need 0 <= START < END")
     return tuple(values)
-
-
-def _toml_text(settings):
-    lines = []
-    for section, values in settings.items():
-        lines.append(f"[{section}]")
-        for key, value in values.items():
-            lines.append(f"{key} = {value!r}".replace("'", '"') if not isinstance(value, bool) else f"{key} = {str(value).lower()}")
-        lines.append("")
-    return "\n".join(lines)
 
 
 def cmd_preset(args):
@@ -148,6 +189,17 @@ def cmd_pins(args):
     return 0
 
 
+def _add_analysis_options(parser):
+    parser.add_argument("--fit-window", metavar="START:END",
+                        help="MSD fit window with units (DEM, e.g. 0.5s:2s) or in rows (map, e.g. 20:50); "
+                        "default 20%%-50%% of the median trajectory duration")
+    parser.add_argument("--vacf-cutoff", metavar="TIME",
+                        help="Green-Kubo integration limit, e.g. 0.05s (default: where the VACF reaches its noise)")
+    parser.add_argument("--convention", choices=("standard", "reference"), default="standard",
+                        help="reference: the reference study's 3-D factors (MSD/6t, VACF/3) and sqrt(H/2g)")
+    parser.add_argument("--bin-width", metavar="LENGTH", help="exit histogram bin width, e.g. 0.5cm")
+
+
 def build_parser():
     parser = _Parser(prog="galton", description="Simulate particles falling through a lattice of pins "
                      "(a Galton board) by DEM or by a nonlinear map, and measure how they spread.")
@@ -167,9 +219,37 @@ def build_parser():
     p.add_argument("--trajectories", choices=("auto", "yes", "no"), default="auto",
                    help="keep row-by-row trajectories (auto: when drops x rows <= 2e7)")
     p.add_argument("--fit-window", metavar="START:END", help="MSD fit window in rows, e.g. 20:50")
-    p.add_argument("--residence-time", metavar="TIME", help="a residence time (e.g. 2.1s) to report D in m²/s")
+    p.add_argument("--residence-time", metavar="TIME", help="a residence time (e.g. 6.7s) to report D in m²/s")
     p.add_argument("--bin-width", metavar="LENGTH", help="exit histogram bin width, e.g. 0.5cm")
+    p.add_argument("--convention", choices=("standard", "reference"), default="standard",
+                   help="reference: the reference study's 3-D factors (MSD/6t, VACF/3)")
     p.set_defaults(func=cmd_map)
+
+    p = commands.add_parser("run", help="run the DEM model (the main job)",
+                            description="Run a DEM ensemble and write into --out: ensemble.zarr (every drop's "
+                            "result and sampled history, streamed as drops finish), summary.json, exits.csv, "
+                            "trajectory_0.csv, board.vtp (ParaView) and the figures trajectory.png, "
+                            "exit_histogram.png, msd.png, vacf.png and radial.png. Ctrl-C stops after the batch "
+                            "in flight, keeping every finished drop; --resume completes the run.")
+    _add_source(p)
+    p.add_argument("--drops", type=int, help="number of drops (overrides dem.drops; njit-90: 1500)")
+    p.add_argument("--seed", type=int, help="random seed (overrides dem.seed)")
+    p.add_argument("--out", help="output folder (default out/dem-NAME)")
+    p.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
+    p.add_argument("--batch-size", type=int, default=50, help="drops per parallel batch (default 50)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_analysis_options(p)
+    p.set_defaults(func=cmd_run)
+
+    p = commands.add_parser("analyze", help="analyse a saved run (DEM or map) into numbers and figures",
+                            description="Analyse RUN_DIR/ensemble.zarr: D by MSD, VACF (Green-Kubo), radial "
+                            "dispersion and exit variance, correlation time, mean velocities and residence time "
+                            "with confidence intervals, exit distribution and normality. Merges the numbers into "
+                            "RUN_DIR/summary.json and writes msd.png, vacf.png, radial.png, exit_histogram.png.")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `galton run` or `galton map`")
+    _add_analysis_options(p)
+    p.add_argument("--residence-time", metavar="TIME", help="map runs: a residence time (e.g. 6.7s) for D in m²/s")
+    p.set_defaults(func=cmd_analyze)
 
     p = commands.add_parser("preset", help="print a built-in preset's TOML, or copy it to edit",
                             description="Print a preset's TOML file, or write it with --copy FILE.")

@@ -6,7 +6,9 @@ keys are refused with the nearest known key suggested.
 """
 
 import copy
+import dataclasses
 import difflib
+import json
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -200,3 +202,19 @@ def build_config(settings, name=""):
     return Config(board=board, release=release, dem=dem, map=map_params,
                   dem_drops=get("dem", "drops", 1500), dem_seed=get("dem", "seed", 0),
                   settings=copy.deepcopy(settings), name=name)
+
+
+def settings_to_toml(settings):
+    """A nested settings dict (strings, numbers, booleans) written back as TOML text."""
+    lines = []
+    for section, values in settings.items():
+        lines.append(f"[{section}]")
+        for key, value in values.items():
+            lines.append(f"{key} = {json.dumps(value)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def config_from_toml(text, name=""):
+    """Rebuild a :class:`Config` from the TOML text stored in an ensemble's attributes."""
+    return dataclasses.replace(load_config(tomllib.loads(text)), name=name)

@@ -53,13 +53,13 @@ def read_summary(path):
 def write_exit_csv(ds, path):
     """One row per drop: index, release and exit x (m, from the centre line), displacement,
     and the model's per-drop extras (regime; or residence time, exited, pin contacts)."""
-    columns = {"drop": ds["drop"].values, "release_x_m": ds.release_x.values, "exit_x_m": ds.exit_x.values,
+    columns = {"drop_id": ds["drop_id"].values, "release_x_m": ds.release_x.values, "exit_x_m": ds.exit_x.values,
                "displacement_m": (ds.exit_x - ds.release_x).values}
     for name, unit in (("regime", ""), ("residence_time", "_s"), ("exited", ""), ("pin_contacts", "")):
         if name in ds:
             columns[name + unit] = ds[name].values
     table = np.column_stack([np.asarray(v, dtype=float) for v in columns.values()])
-    formats = ["%d" if name in ("drop", "regime", "exited", "pin_contacts") else "%.9e" for name in columns]
+    formats = ["%d" if name in ("drop_id", "regime", "exited", "pin_contacts") else "%.9e" for name in columns]
     np.savetxt(path, table, delimiter=",", header=",".join(columns), comments="", fmt=formats)
 
 
@@ -73,8 +73,8 @@ HISTORY = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
 
 
 def write_trajectory_csv(ds, drop, path):
-    """One DEM drop's sampled history: t (s), position (m), velocity (m/s), ω (rad/s)."""
-    one = ds.sel(drop=drop)
+    """One DEM drop's (by position) sampled history: t (s), position (m), velocity (m/s), ω (rad/s)."""
+    one = ds.isel(drop_id=drop)
     n = int(one.n_samples)
     columns = [one.time.values[:n]] + [one[name].values[:n] for name in HISTORY]
     header = "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,wx_rad_s,wy_rad_s,wz_rad_s"

@@ -297,8 +297,8 @@ def run_map(board, release, params, trajectories=False, batch_size=1_000_000):
     Returns
     -------
     xarray.Dataset
-        ``release_x`` and ``exit_x`` (drop; m, relative to the centre line), ``regime``
-        (drop; codes of :data:`REGIMES`) and, if asked, ``trajectory`` (drop, row; m).
+        ``release_x`` and ``exit_x`` (drop_id; m, relative to the centre line), ``regime``
+        (drop_id; codes of :data:`REGIMES`) and, if asked, ``trajectory`` (drop_id, row; m).
     """
     drops, rows = params.drops, board.rows
     release_x = np.empty(drops)
@@ -311,12 +311,12 @@ def run_map(board, release, params, trajectories=False, batch_size=1_000_000):
                        board.pin_pitch, board.row_offset, release_x[start:stop], exit_x[start:stop],
                        regime[start:stop], path[start:stop] if trajectories else path)
     data = {
-        "release_x": ("drop", release_x, {"units": "m", "long_name": "release position from the centre line"}),
-        "exit_x": ("drop", exit_x, {"units": "m", "long_name": "exit position from the centre line"}),
-        "regime": ("drop", regime, {"flag_values": list(range(len(REGIMES))), "flag_meanings": " ".join(REGIMES)}),
+        "release_x": ("drop_id", release_x, {"units": "m", "long_name": "release position from the centre line"}),
+        "exit_x": ("drop_id", exit_x, {"units": "m", "long_name": "exit position from the centre line"}),
+        "regime": ("drop_id", regime, {"flag_values": list(range(len(REGIMES))), "flag_meanings": " ".join(REGIMES)}),
     }
     if trajectories:
-        data["trajectory"] = (("drop", "row"), path, {"units": "m", "long_name": "position after each row"})
-    return xr.Dataset(data, coords={"drop": np.arange(drops), **({"row": np.arange(rows)} if trajectories else {})},
+        data["trajectory"] = (("drop_id", "row"), path, {"units": "m", "long_name": "position after each row"})
+    return xr.Dataset(data, coords={"drop_id": np.arange(drops), **({"row": np.arange(rows)} if trajectories else {})},
                       attrs={"model": "map", "c_m": params.c, "seed": params.seed,
                              "release_offset_m": release.offset, **board_attrs(board)})

@@ -78,7 +78,10 @@ def plot_exit_histogram(dist, ax=None, title=None):
 def plot_msd(msd, ax=None, time_unit="s"):
     """MSD against lag with the fit window shaded and the fitted line."""
     ax = ax or new_axes()
-    ax.plot(msd.lag, msd.msd * CM**2, lw=1, label="MSD")
+    # Lags reached by few trajectories, with few origins each, are noise: show the rest.
+    widely_reached = msd.lag[msd.count >= 0.5 * msd.count.max()]
+    shown = msd.lag <= max(0.8 * widely_reached.max(), msd.fit_window[1])
+    ax.plot(msd.lag[shown], msd.msd[shown] * CM**2, lw=1, label="MSD")
     ax.axvspan(*msd.fit_window, color="tab:orange", alpha=0.15, label="fit window")
     lag = np.linspace(0, msd.fit_window[1], 50)
     ax.plot(lag, (msd.slope * lag + msd.intercept) * CM**2, "--", color="tab:orange",

@@ -103,11 +103,15 @@ def ensemble_mean(per_series_values):
         Standard error of that mean across series (NaN where fewer than 2 series).
     count : ndarray of int, shape (max_lag,)
     """
-    count = np.isfinite(per_series_values).sum(axis=0)
+    finite = np.isfinite(per_series_values)
+    count = finite.sum(axis=0)
+    values = np.where(finite, per_series_values, 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.nanmean(per_series_values, axis=0) if per_series_values.size else np.zeros(0)
-        std = np.nanstd(per_series_values, axis=0, ddof=1) if per_series_values.shape[0] > 1 else np.full(count.shape, np.nan)
-    stderr = np.where(count > 1, std / np.sqrt(np.maximum(count, 1)), np.nan)
+        mean = values.sum(axis=0) / count
+        squares = (np.where(finite, per_series_values - mean, 0.0) ** 2).sum(axis=0)
+        stderr = np.sqrt(squares / (count - 1) / count)
+    mean = np.where(count > 0, mean, np.nan)
+    stderr = np.where(count > 1, stderr, np.nan)
     return mean, stderr, count
 
 

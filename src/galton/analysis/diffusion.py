@@ -173,9 +173,10 @@ def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=N
     dt : float
         Sampling interval (s).
     cutoff : float, optional
-        Upper limit of the integrals (s). Default: the first lag at which the VACF lies
-        within two standard errors of zero, where the running integral has levelled off
-        and what follows is noise.
+        Upper limit of the integrals (s). Default: where the running integral levels off,
+        the first lag τ from which the VACF stays within two standard errors of zero for
+        at least 90 % of the lags up to 2τ. Unlike the first zero crossing this keeps the
+        negative lobe of back-scattering from the pins, which lowers D.
     convention : {"standard", "reference"}
     max_lag : int, optional
     seed : int
@@ -193,9 +194,7 @@ def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=N
     running = np.full(mean.shape, np.nan)
     running[finite] = integrate.cumulative_trapezoid(mean[finite], lag[finite], initial=0.0)
     if cutoff is None:
-        noise = finite & (np.abs(mean) <= 2.0 * np.nan_to_num(stderr, nan=np.inf))
-        noise[0] = False
-        cutoff_index = int(np.argmax(noise)) if noise.any() else int(np.flatnonzero(finite)[-1])
+        cutoff_index = _plateau_index(mean, stderr)
     else:
         cutoff_index = int(np.clip(np.searchsorted(lag, float(cutoff), side="right") - 1, 1, len(lag) - 1))
     if cutoff_index < 1:
@@ -217,3 +216,16 @@ def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=N
     boot = np.array(boot).reshape(-1, 2)
     return VacfResult(lag, mean, stderr, running, float(lag[cutoff_index]), float(diffusion),
                       float(np.std(boot[:, 0], ddof=1)), float(correlation_time), float(np.std(boot[:, 1], ddof=1)))
+
+
+def _plateau_index(curve, stderr, share=0.9):
+    """First index i ≥ 1 from which ``curve`` is within 2 stderr of 0 for ``share`` of [i, 2i]."""
+    quiet = np.isfinite(curve) & (np.abs(curve) <= 2.0 * np.nan_to_num(stderr, nan=np.inf))
+    quiet[0] = False
+    total = np.concatenate([[0], np.cumsum(quiet)])
+    n = len(curve)
+    for i in range(1, n // 2):
+        if quiet[i] and total[2 * i + 1] - total[i] >= share * (i + 1):
+            return i
+    noisy_from = np.flatnonzero(quiet)
+    return int(noisy_from[0]) if len(noisy_from) else n - 1

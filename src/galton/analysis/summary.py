@@ -65,7 +65,7 @@ def _analyze_map(ds, fit_window, convention, residence_time, bin_width):
     regime = ds.regime.values
     radial = radial_dispersion(displacement, residence_time)
     summary.update({
-        "drops": int(ds.sizes["drop"]), "rows": rows, "c_m": float(ds.attrs["c_m"]),
+        "drops": int(ds.sizes["drop_id"]), "rows": rows, "c_m": float(ds.attrs["c_m"]),
         "radial_slope_m2": radial.slope, "radial_slope_stderr_m2": radial.slope_stderr,
         "regime_fraction": {name: float(np.mean(regime == code)) for code, name in enumerate(REGIMES)},
         "c_bound_m": diffusive_bound(float(ds.attrs["contact_distance_m"]), float(ds.attrs["pin_pitch_m"])),
@@ -97,7 +97,7 @@ def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
     dt = float(ds.attrs["sample_interval_s"])
     speed_bound, time_bound = free_fall_bounds(height, g_par, convention)
     summary = {
-        "drops": int(ds.sizes["drop"]), "exited": n_exited,
+        "drops": int(ds.sizes["drop_id"]), "exited": n_exited,
         "free_fall_speed_m_s": speed_bound, "free_fall_time_s": time_bound,
         "pin_contacts_mean": float(ds.pin_contacts.values[exited].mean()) if n_exited else float("nan"),
     }

@@ -1,0 +1,225 @@
+"""The DEM kernel: one sphere among fixed pins, plates and side walls, many drops in parallel.
+
+Arrays and scalars in, preallocated arrays out, SI units, no Python objects. Integration is
+velocity Verlet (kick-drift-kick); contact forces use the half-step velocity. Contacts found
+by lattice arithmetic: a sphere between rows n and n + 1 can only touch the pin of row n
+nearest to it and that of row n + 1 (two rows have opposite parity, so each parity owns one
+contact slot). Contact slots: 0, 1 pins (by row parity), 2 back plate, 3 cover plate,
+4 left wall, 5 right wall; each keeps δ_max and a tangential spring while it lasts.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from ..contact import latching_spring, rolling_torque, spring_slider
+
+#: State layout of a sphere: position (m), velocity (m/s), angular velocity (rad/s).
+STATE = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
+N_SLOTS = 6
+_PIN_ID_STRIDE = 1 << 32
+#: Floating-point licences for the step loop: fused multiply-add, reassociation and
+#: reciprocals (about 1.8x faster), but NaN and infinity keep their IEEE meaning. Every drop
+#: runs the same machine code, so results stay independent of threads and batches.
+_FAST = {"contract", "reassoc", "arcp", "nsz", "afn"}
+
+
+@njit(cache=True, inline="always")
+def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, max_overlap, spring, k1, k2, k_t, mu, mu_roll,
+             radius, inertia, dt):
+    """Force and torque of one touching contact (overlap > 0); updates its history in place.
+
+    Returns (fx, fy, fz, tx, ty, tz) on the sphere (N, N m).
+    """
+    normal, max_overlap[slot] = latching_spring(overlap, max_overlap[slot], k1, k2)
+    # Contact point at -R n: its velocity is v + ω × (-R n).
+    ux = vx - radius * (wy * nz - wz * ny)
+    uy = vy - radius * (wz * nx - wx * nz)
+    uz = vz - radius * (wx * ny - wy * nx)
+    fx, fy, fz, spring[slot, 0], spring[slot, 1], spring[slot, 2] = spring_slider(
+        spring[slot, 0], spring[slot, 1], spring[slot, 2], nx, ny, nz, ux, uy, uz, dt, k_t, mu, normal)
+    # Torque of the tangential force applied at -R n: (-R n) × F_t.
+    tx = -radius * (ny * fz - nz * fy)
+    ty = -radius * (nz * fx - nx * fz)
+    tz = -radius * (nx * fy - ny * fx)
+    if mu_roll > 0.0:
+        rx, ry, rz = rolling_torque(wx, wy, wz, nx, ny, nz, mu_roll, radius, normal, inertia, dt)
+        tx += rx
+        ty += ry
+        tz += rz
+    return normal * nx + fx, normal * ny + fy, normal * nz + fz, tx, ty, tz
+
+
+@njit(cache=True, inline="always")
+def _release(slot, max_overlap, spring):
+    """Forget a contact's history once it has separated."""
+    if max_overlap[slot] > 0.0:
+        max_overlap[slot] = 0.0
+        spring[slot, 0] = 0.0
+        spring[slot, 1] = 0.0
+        spring[slot, 2] = 0.0
+
+
+@njit(cache=True, fastmath=_FAST)
+def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, exit_y, history):
+    """Integrate one drop from ``initial`` until it exits below ``exit_y`` or ``max_steps``.
+
+    Parameters
+    ----------
+    initial : ndarray, shape (9,)
+        Start state (see :data:`STATE`).
+    geometry : ndarray, shape (13,)
+        Row spacing, pitch, row offset (fraction of p), rows, centre x, width, plate gap,
+        particle radius, contact distance a (all m but rows), and the lowest and highest
+        pin index k of even and of odd rows.
+    material : ndarray, shape (11,)
+        Mass (kg), K1, K2, k_t (N/m), μ_pin, μ_plate, μ_roll, moment of inertia (kg m²),
+        gravity (3, m/s²).
+    dt : float
+        Time step (s).
+    steps_per_sample, max_steps : int
+        Steps between samples; most steps of the drop.
+    exit_y : float
+        The drop has left the board when its centre is below this y (m).
+    history : ndarray, shape (max_samples, 9), float32
+        Filled with the state at t = 0, s dt, 2 s dt, ... up to the end of the drop.
+
+    Returns
+    -------
+    (ndarray, int, int, int, bool)
+        Final state, steps taken, samples written, pin contacts, whether it exited.
+    """
+    row_spacing, pitch, row_offset, rows, centre_x = (geometry[0], geometry[1], geometry[2], int(geometry[3]),
+                                                      geometry[4])
+    width, plate_gap, radius, reach = geometry[5], geometry[6], geometry[7], geometry[8]
+    k_low_even, k_high_even, k_low_odd, k_high_odd = int(geometry[9]), int(geometry[10]), int(geometry[11]), int(
+        geometry[12])
+    mass, k1, k2, k_t, mu_pin, mu_plate, mu_roll, inertia = (material[0], material[1], material[2], material[3],
+                                                             material[4], material[5], material[6], material[7])
+    gravity_x, gravity_y, gravity_z = mass * material[8], mass * material[9], mass * material[10]
+    inverse_spacing, inverse_pitch, reach2 = 1.0 / row_spacing, 1.0 / pitch, reach * reach
+    half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
+
+    x, y, z, vx, vy, vz, wx, wy, wz = (initial[0], initial[1], initial[2], initial[3], initial[4], initial[5],
+                                       initial[6], initial[7], initial[8])
+    max_overlap = np.zeros(N_SLOTS)
+    spring = np.zeros((N_SLOTS, 3))
+    pin_id = np.full(2, -1, dtype=np.int64)
+    max_samples = history.shape[0]
+    samples = 0
+    step = 0
+    until_sample = 0
+    pin_contacts = 0
+    exited = False
+    fx = fy = fz = tx = ty = tz = 0.0
+    first = True
+    while True:
+        if until_sample == 0 and samples < max_samples:
+            history[samples, 0], history[samples, 1], history[samples, 2] = x, y, z
+            history[samples, 3], history[samples, 4], history[samples, 5] = vx, vy, vz
+            history[samples, 6], history[samples, 7], history[samples, 8] = wx, wy, wz
+            samples += 1
+            until_sample = steps_per_sample
+        if not first:
+            if y < exit_y:
+                exited = True
+                break
+            if step >= max_steps:
+                break
+            vx += half_over_mass * fx
+            vy += half_over_mass * fy
+            vz += half_over_mass * fz
+            wx += half_over_inertia * tx
+            wy += half_over_inertia * ty
+            wz += half_over_inertia * tz
+            x += dt * vx
+            y += dt * vy
+            z += dt * vz
+        # Forces at the new position, with the half-step velocity.
+        fx, fy, fz = gravity_x, gravity_y, gravity_z
+        tx = ty = tz = 0.0
+        above = int(np.floor(-y * inverse_spacing))
+        for row in range(above, above + 2):
+            slot = row & 1
+            touching = False
+            if 0 <= row < rows:
+                shift = slot * row_offset
+                k = int(np.floor((x - centre_x) * inverse_pitch - shift + 0.5))
+                if (k_low_odd <= k <= k_high_odd) if slot else (k_low_even <= k <= k_high_even):
+                    dx = x - (centre_x + (k + shift) * pitch)
+                    dy = y + row * row_spacing
+                    distance2 = dx * dx + dy * dy
+                    if distance2 < reach2:
+                        touching = True
+                        distance = np.sqrt(distance2)
+                        this_pin = row * _PIN_ID_STRIDE + k
+                        if pin_id[slot] != this_pin:
+                            _release(slot, max_overlap, spring)
+                            pin_id[slot] = this_pin
+                            pin_contacts += 1
+                        cfx, cfy, cfz, ctx, cty, ctz = _contact(
+                            slot, reach - distance, dx / distance, dy / distance, 0.0, vx, vy, vz, wx, wy, wz,
+                            max_overlap, spring, k1, k2, k_t, mu_pin, mu_roll, radius, inertia, dt)
+                        fx += cfx
+                        fy += cfy
+                        fz += cfz
+                        tx += ctx
+                        ty += cty
+                        tz += ctz
+            if not touching:
+                pin_id[slot] = -1
+                _release(slot, max_overlap, spring)
+        # Plates (slots 2, 3: normals +z, -z) and side walls (4, 5: normals +x, -x).
+        for slot in range(2, N_SLOTS):
+            if slot == 2:
+                overlap, nx, nz = radius - z, 0.0, 1.0
+            elif slot == 3:
+                overlap, nx, nz = z + radius - plate_gap, 0.0, -1.0
+            elif slot == 4:
+                overlap, nx, nz = radius - x, 1.0, 0.0
+            else:
+                overlap, nx, nz = x + radius - width, -1.0, 0.0
+            if overlap > 0.0:
+                cfx, cfy, cfz, ctx, cty, ctz = _contact(slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz,
+                                                        max_overlap, spring, k1, k2, k_t, mu_plate, mu_roll, radius,
+                                                        inertia, dt)
+                fx += cfx
+                fy += cfy
+                fz += cfz
+                tx += ctx
+                ty += cty
+                tz += ctz
+            else:
+                _release(slot, max_overlap, spring)
+        if first:
+            first = False
+            continue
+        vx += half_over_mass * fx
+        vy += half_over_mass * fy
+        vz += half_over_mass * fz
+        wx += half_over_inertia * tx
+        wy += half_over_inertia * ty
+        wz += half_over_inertia * tz
+        step += 1
+        until_sample -= 1
+    final = np.array([x, y, z, vx, vy, vz, wx, wy, wz])
+    return final, step, samples, pin_contacts, exited
+
+
+@njit(parallel=True, cache=True)
+def simulate_drops(initial, geometry, material, dt, steps_per_sample, max_steps, exit_y,
+                   history, final_state, steps, samples, pin_contacts, exited):
+    """Run drops ``initial[i]`` in parallel; each fills row i of every output array.
+
+    Outputs: ``history`` (n, max_samples, 9) float32; ``final_state`` (n, 9); ``steps``,
+    ``samples``, ``pin_contacts`` (n,) int64; ``exited`` (n,) bool. A drop's result depends on
+    its initial state alone, never on the thread or the batch that ran it.
+    """
+    for i in prange(initial.shape[0]):
+        state, n_steps, n_samples, n_pins, out = simulate_drop(initial[i], geometry, material, dt, steps_per_sample,
+                                                               max_steps, exit_y, history[i])
+        history[i, n_samples:, :] = np.nan  # here, outside the fast-math loop, NaN is safe
+        final_state[i] = state
+        steps[i] = n_steps
+        samples[i] = n_samples
+        pin_contacts[i] = n_pins
+        exited[i] = out

@@ -1,0 +1,298 @@
+"""Running DEM ensembles: initial states, batches, streaming to Zarr, resume.
+
+Drop i's release offset comes from the counter-based stream (seed, i), so an ensemble is
+the same whatever the batch size, the thread count, or how often it was interrupted.
+"""
+
+import dataclasses
+import signal
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+import xarray as xr
+
+from .. import __version__
+from ..config import settings_to_toml
+from ..errors import ConfigError
+from ..geometry import board_attrs
+from ..rng import release_offsets
+from .kernel import STATE, simulate_drops
+
+HISTORY_CHUNK = 1000  # samples per Zarr chunk along time
+
+
+def kernel_arguments(board, params, gravity=None):
+    """Board and material scalars packed as the kernel's ``geometry`` and ``material`` arrays.
+
+    Parameters
+    ----------
+    board : Board
+    params : DemParams
+    gravity : array_like of 3 floats, optional
+        Gravity in board coordinates (m/s²); default ``board.gravity()``.
+
+    Returns
+    -------
+    (ndarray, ndarray, float)
+        geometry (13,), material (11,) and the exit height y (m).
+    """
+    radius = 0.5 * board.particle_diameter
+    k_even, k_odd = board.row_pin_range(0), board.row_pin_range(1)
+    geometry = np.array([board.row_spacing, board.pin_pitch, board.row_offset, board.rows, board.centre_x,
+                         board.width, board.plate_gap, radius, board.contact_distance, *k_even, *k_odd], dtype=float)
+    g = board.gravity() if gravity is None else np.asarray(gravity, dtype=float)
+    inertia = 0.4 * params.mass * radius**2
+    material = np.array([params.mass, params.stiffness, params.unloading_stiffness,
+                         params.tangential_stiffness_ratio * params.stiffness, params.friction_pin,
+                         params.friction_plate, params.rolling_friction, inertia, *g], dtype=float)
+    exit_y = -board.height - board.contact_distance
+    return geometry, material, exit_y
+
+
+def initial_states(board, release, seed, first_drop, count):
+    """Release states of drops ``first_drop ... first_drop + count - 1``, shape (count, 9).
+
+    At rest, a gap ``release.height`` above the first row's centre pin, offset uniformly
+    within ±``release.offset`` of the centre line, at mid-gap or resting on the back plate.
+    """
+    states = np.zeros((count, len(STATE)))
+    offsets = release_offsets(seed, first_drop, count, release.offset, np.empty(count))
+    states[:, 0] = board.centre_x + offsets
+    states[:, 1] = board.contact_distance + release.height
+    radius = 0.5 * board.particle_diameter
+    states[:, 2] = 0.5 * board.plate_gap if release.z == "mid-gap" else radius
+    return states
+
+
+def simulate(board, params, initial, gravity=None, time_limit=None, histories=True):
+    """Run the kernel on given initial states (one batch, in memory).
+
+    Parameters
+    ----------
+    board : Board
+    params : DemParams
+    initial : ndarray, shape (n, 9)
+        Start states (m, m/s, rad/s).
+    gravity : array_like, optional
+        Override of the board's gravity (m/s²), e.g. zero for collision tests.
+    time_limit : float, optional
+        Override of ``params.time_limit`` (s).
+    histories : bool
+        Record sampled histories (else only per-drop results).
+
+    Returns
+    -------
+    dict of ndarray
+        ``history`` (n, samples, 9) float32, ``final_state`` (n, 9), ``steps``, ``samples``,
+        ``pin_contacts`` (n,) int64, ``exited`` (n,) bool.
+    """
+    initial = np.ascontiguousarray(initial, dtype=float).reshape(-1, len(STATE))
+    geometry, material, exit_y = kernel_arguments(board, params, gravity)
+    limit = params.time_limit if time_limit is None else time_limit
+    max_steps = int(np.ceil(limit / params.time_step - 1e-9))
+    max_samples = max_steps // params.steps_per_sample + 1 if histories else 1
+    n = len(initial)
+    out = {
+        "history": np.empty((n, max_samples, len(STATE)), dtype=np.float32),
+        "final_state": np.empty((n, len(STATE))),
+        "steps": np.empty(n, dtype=np.int64),
+        "samples": np.empty(n, dtype=np.int64),
+        "pin_contacts": np.empty(n, dtype=np.int64),
+        "exited": np.empty(n, dtype=np.bool_),
+    }
+    previous = numba.set_parallel_chunksize(1)  # drops differ in length: hand them out one by one
+    try:
+        simulate_drops(initial, geometry, material, params.time_step, params.steps_per_sample, max_steps, exit_y,
+                       out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
+                       out["exited"])
+    finally:
+        numba.set_parallel_chunksize(previous)
+    return out
+
+
+def _batch_dataset(board, params, first_drop, initial, result):
+    drop = np.arange(first_drop, first_drop + len(initial))
+    residence = result["steps"] * params.time_step
+    data = {
+        "release_x": ("drop_id", initial[:, 0] - board.centre_x, {"units": "m", "long_name": "release x from the centre line"}),
+        "exit_x": ("drop_id", result["final_state"][:, 0] - board.centre_x,
+                   {"units": "m", "long_name": "x from the centre line at exit (at the time limit if not exited)"}),
+        "residence_time": ("drop_id", residence, {"units": "s", "long_name": "time to exit (the time limit if not exited)"}),
+        "exited": ("drop_id", result["exited"], {"long_name": "left the board before the time limit"}),
+        "pin_contacts": ("drop_id", result["pin_contacts"], {"long_name": "pin collisions"}),
+        "steps": ("drop_id", result["steps"], {"long_name": "time steps integrated"}),
+        "n_samples": ("drop_id", result["samples"], {"long_name": "history samples recorded"}),
+    }
+    units = {"x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s", "wx": "rad/s", "wy": "rad/s",
+             "wz": "rad/s"}
+    for j, name in enumerate(STATE):
+        data[name] = (("drop_id", "sample"), result["history"][:, :, j], {"units": units[name]})
+    return xr.Dataset(data, coords={"drop_id": drop})
+
+
+def ensemble_attrs(config, drops, seed):
+    """Provenance attributes of a DEM ensemble: full config, version, board and parameters."""
+    params = config.dem
+    attrs = {"model": "dem", "galton_version": __version__, "config_name": config.name,
+             "config_toml": settings_to_toml(config.settings), "drops": int(drops), "seed": int(seed),
+             "sample_interval_s": params.sample_interval, "time_step_s": params.time_step,
+             "time_limit_s": params.time_limit, "release_offset_m": config.release.offset,
+             "release_height_m": config.release.height, "release_z": config.release.z, **board_attrs(config.board)}
+    for field in dataclasses.fields(params):
+        attrs[f"dem_{field.name}"] = getattr(params, field.name)
+    attrs["dem_unloading_stiffness"] = params.unloading_stiffness
+    attrs["dem_collision_time_s"] = params.collision_time
+    return attrs
+
+
+class _Interrupt:
+    """SIGINT sets a flag, so the batch in flight finishes and is saved; a second one aborts."""
+
+    def __init__(self):
+        self.requested = False
+
+    def __enter__(self):
+        self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGINT, self._previous)
+
+
+class RunInterrupted(Exception):
+    """The run stopped at a user's interrupt; every finished drop is on disk."""
+
+    def __init__(self, done, total, store):
+        self.done, self.total, self.store = done, total, store
+        super().__init__(f"interrupted: {done} of {total} drops saved in {store}; run again with --resume")
+
+
+def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=50, progress=False,
+            histories=True):
+    """Run a DEM ensemble (the project's main job).
+
+    Parameters
+    ----------
+    config : Config
+        From :func:`galton.load_config`.
+    drops, seed : int, optional
+        Override ``config.dem_drops`` / ``config.dem_seed``.
+    store : str or Path, optional
+        Zarr store to stream results into, batch by batch (histories never all held in
+        memory). Without it the whole ensemble is kept in memory.
+    resume : bool
+        Continue an interrupted run in ``store``; the result equals an uninterrupted run.
+    batch_size : int
+        Drops per parallel batch (and per Zarr chunk); results do not depend on it.
+    progress : bool
+        Show a progress bar (drops done, ETA) on stderr.
+    histories : bool
+        Record the sampled time histories.
+
+    Returns
+    -------
+    xarray.Dataset
+        Per drop: ``release_x``, ``exit_x`` (m, from the centre line), ``residence_time`` (s),
+        ``exited``, ``pin_contacts``, ``steps``, ``n_samples``; over (drop_id, sample): ``x`` ...
+        ``wz`` (float32, NaN after a drop's end); coordinate ``time`` (s). With a store, the
+        dataset is opened lazily from it.
+
+    Raises
+    ------
+    RunInterrupted
+        After Ctrl-C, once the batch in flight is saved.
+    """
+    drops = config.dem_drops if drops is None else int(drops)
+    seed = config.dem_seed if seed is None else int(seed)
+    if drops < 1:
+        raise ConfigError("dem.drops", drops, "must be positive")
+    if batch_size < 1:
+        raise ConfigError("--batch-size", batch_size, "must be positive")
+    board, params = config.board, config.dem
+    max_samples = params.max_samples if histories else 1
+    attrs = ensemble_attrs(config, drops, seed)
+    starts = list(range(0, drops, batch_size))
+    done = np.zeros(drops, dtype=bool)
+    if store is not None:
+        store = Path(store)
+        if resume and store.exists():
+            done = _check_resumable(store, attrs, batch_size)
+        else:
+            _create_store(store, drops, max_samples, batch_size, attrs, params.sample_interval)
+    pieces = []
+    bar = _progress_bar(drops, int(done.sum()), progress)
+    started = time.perf_counter()
+    with _Interrupt() as interrupt:
+        for start in starts:
+            stop = min(drops, start + batch_size)
+            if done[start:stop].all():
+                continue
+            if interrupt.requested:
+                bar.close()
+                raise RunInterrupted(int(done.sum()), drops, store)
+            initial = initial_states(board, config.release, seed, start, stop - start)
+            result = simulate(board, params, initial, histories=histories)
+            batch = _batch_dataset(board, params, start, initial, result)
+            if store is None:
+                pieces.append(batch)
+            else:
+                region = {"drop_id": slice(start, stop)}
+                batch.drop_vars("drop_id").to_zarr(str(store), region=region, mode="r+", consolidated=False)
+                # Marked complete only once its data are on disk: resume trusts this flag.
+                xr.Dataset({"completed": ("drop_id", np.ones(stop - start, dtype=bool))}).to_zarr(
+                    str(store), region=region, mode="r+", consolidated=False)
+            done[start:stop] = True
+            bar.update(stop - start)
+    bar.close()
+    wall = time.perf_counter() - started
+    if store is None:
+        ds = xr.concat(pieces, dim="drop_id")
+        longest = int(ds.n_samples.max())
+        ds = ds.isel(sample=slice(0, longest))
+        ds = ds.assign_coords(time=("sample", np.arange(ds.sizes["sample"]) * params.sample_interval, {"units": "s"}))
+        ds.attrs.update(attrs)
+    else:
+        ds = xr.open_zarr(str(store), consolidated=False)
+    ds.attrs["wall_time_s"] = wall
+    return ds
+
+
+def _progress_bar(total, initial, enabled):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="drop", disable=not enabled, dynamic_ncols=True,
+                desc="DEM drops")
+
+
+def _create_store(store, drops, max_samples, batch_size, attrs, interval):
+    import dask.array as da
+
+    nan = da.full((drops, max_samples), np.nan, dtype=np.float32, chunks=(batch_size, HISTORY_CHUNK))
+    per_drop = {"release_x": np.float64, "exit_x": np.float64, "residence_time": np.float64, "exited": bool,
+                "pin_contacts": np.int64, "steps": np.int64, "n_samples": np.int64, "completed": bool}
+    data = {name: ("drop_id", da.zeros(drops, dtype=dtype, chunks=batch_size)) for name, dtype in per_drop.items()}
+    data.update({name: (("drop_id", "sample"), nan) for name in STATE})
+    template = xr.Dataset(data, coords={"drop_id": np.arange(drops),
+                                        "time": ("sample", np.arange(max_samples) * interval, {"units": "s"})},
+                          attrs=attrs)
+    # compute=False writes the metadata and the (NumPy) coordinates; data arrive by region.
+    template.to_zarr(str(store), mode="w", compute=False, consolidated=False)
+
+
+def _check_resumable(store, attrs, batch_size):
+    existing = xr.open_zarr(str(store), consolidated=False)
+    for key in ("config_toml", "drops", "seed", "galton_version"):
+        if existing.attrs.get(key) != attrs[key]:
+            raise ConfigError("--resume", str(store), f"the stored run has another {key}; use a new --out")
+    chunks = existing.completed.encoding.get("chunks") or existing.completed.encoding.get("preferred_chunks", {})
+    stored_batch = chunks[0] if isinstance(chunks, tuple) else None
+    if stored_batch is not None and stored_batch != batch_size:
+        raise ConfigError("--batch-size", batch_size, f"the stored run used {stored_batch}; resume with the same")
+    return existing.completed.values.astype(bool)

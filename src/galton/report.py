@@ -1,0 +1,84 @@
+"""A run folder's files: summary.json, CSV tables, figures and the VTK export.
+
+Wires analyses to io and plot; used by ``galton run``, ``galton map`` and ``galton analyze``.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from . import io, plot
+from .analysis import analyze
+
+#: Trajectories written to the .vtp file of a DEM run.
+VTP_TRAJECTORIES = 10
+
+
+def analyze_run(ds, out, board, fit_window=None, vacf_cutoff=None, convention="standard", residence_time=None,
+                bin_width=None, extra=None):
+    """Analyse an ensemble, merge the numbers into ``out/summary.json``, write the figures.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A DEM or map ensemble.
+    out : Path
+        The run folder.
+    board : Board
+        The board the ensemble ran on (for the trajectory figure).
+    fit_window, vacf_cutoff, convention, residence_time, bin_width
+        Passed to :func:`galton.analysis.analyze`.
+    extra : dict, optional
+        More summary entries (wall time, step counts).
+
+    Returns
+    -------
+    dict
+        The summary written.
+    """
+    out = Path(out)
+    numbers, curves = analyze(ds, fit_window=fit_window, vacf_cutoff=vacf_cutoff, convention=convention,
+                              residence_time=residence_time, bin_width=bin_width)
+    summary = io.read_summary(out / "summary.json")
+    summary.update(extra or {})
+    summary.update(numbers)
+    io.write_summary(summary, out / "summary.json")
+    title = "DEM" if ds.attrs["model"] == "dem" else f"Map, c = {ds.attrs['c_m'] / 0.0254:.3g} in"
+    if "distribution" in curves:
+        plot.save(plot.plot_exit_histogram(curves["distribution"], title=title), out / "exit_histogram.png")
+        plot.save(plot.plot_radial(curves["radial"]), out / "radial.png")
+    if "msd" in curves:
+        unit = "s" if ds.attrs["model"] == "dem" else "row"
+        plot.save(plot.plot_msd(curves["msd"], time_unit=unit), out / "msd.png")
+    if "vacf" in curves:
+        plot.save(plot.plot_vacf(curves["vacf"]), out / "vacf.png")
+    trajectory_figure(ds, board, out / "trajectory.png")
+    return summary
+
+
+def trajectory_figure(ds, board, path):
+    """Drop 0 of an ensemble drawn over the pins (nothing when it has no history)."""
+    if ds.attrs["model"] == "dem":
+        if "x" not in ds or int(ds.n_samples[0]) < 2:
+            return
+        n = int(ds.n_samples[0])
+        x, y = ds.x[0].values[:n], ds.y[0].values[:n]
+    else:
+        if "trajectory" not in ds:
+            return
+        x = np.concatenate([[ds.release_x.values[0]], ds.trajectory[0].values]) + board.centre_x
+        y = np.concatenate([[board.contact_distance], -np.arange(board.rows) * board.row_spacing])
+    plot.save(plot.plot_trajectory(board, x, y, label="drop 0"), path)
+
+
+def write_tables(ds, out, board):
+    """exits.csv; for the DEM also trajectory_0.csv and board.vtp (pins and a few paths)."""
+    out = Path(out)
+    io.write_exit_csv(ds, out / "exits.csv")
+    if ds.attrs["model"] == "dem" and "x" in ds:
+        io.write_trajectory_csv(ds, 0, out / "trajectory_0.csv")
+        paths = []
+        for drop in range(min(VTP_TRAJECTORIES, ds.sizes["drop_id"])):
+            n = int(ds.n_samples[drop])
+            paths.append(np.column_stack([ds[name][drop].values[:n] for name in ("x", "y", "z")]))
+        io.write_vtp(board, out / "board.vtp", paths)

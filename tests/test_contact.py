@@ -1,0 +1,82 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from galton.contact import latching_spring, rolling_torque, spring_slider
+
+K1, E = 1000.0, 0.6
+K2 = K1 / E**2
+
+
+def test_loading_follows_k1_and_tracks_the_maximum():
+    force, max_overlap = latching_spring(1e-3, 0.0, K1, K2)
+    assert force == pytest.approx(K1 * 1e-3) and max_overlap == 1e-3
+    force, max_overlap = latching_spring(2e-3, 1e-3, K1, K2)
+    assert force == pytest.approx(K1 * 2e-3) and max_overlap == 2e-3
+
+
+def test_unloading_follows_k2_to_zero_at_delta0():
+    d_max = 2e-3
+    delta0 = d_max * (1 - K1 / K2)
+    force, kept = latching_spring(1.5e-3, d_max, K1, K2)
+    assert force == pytest.approx(K2 * (1.5e-3 - delta0)) and kept == d_max
+    assert latching_spring(delta0, d_max, K1, K2)[0] == pytest.approx(0.0, abs=1e-12)
+
+
+@given(st.floats(0.0, 1.0), st.floats(1e-6, 1e-2))
+def test_never_attractive_and_never_above_the_loading_line(fraction, d_max):
+    force, _ = latching_spring(fraction * d_max, d_max, K1, K2)
+    assert 0.0 <= force <= K1 * fraction * d_max * (1 + 1e-12)
+
+
+def test_reloading_climbs_the_k2_line_back_to_k1():
+    d_max = 1e-3
+    down, _ = latching_spring(0.8e-3, d_max, K1, K2)
+    up, kept = latching_spring(0.9e-3, d_max, K1, K2)
+    assert up - down == pytest.approx(K2 * 0.1e-3) and kept == d_max
+    assert latching_spring(d_max, d_max, K1, K2)[0] == pytest.approx(K1 * d_max)
+
+
+def test_separation_forgets_the_contact():
+    assert latching_spring(-1e-6, 1e-3, K1, K2) == (0.0, 0.0)
+
+
+def test_quasistatic_cycle_returns_e_squared_of_the_energy():
+    d_max = 1e-3
+    stored = 0.5 * K1 * d_max**2
+    delta0 = d_max * (1 - K1 / K2)
+    returned = 0.5 * K2 * (d_max - delta0) ** 2
+    grid = np.linspace(delta0, d_max, 20001)
+    numeric = np.trapezoid([latching_spring(d, d_max, K1, K2)[0] for d in grid], grid)
+    assert numeric == pytest.approx(returned, rel=1e-6)
+    assert returned / stored == pytest.approx(E**2)
+
+
+def test_spring_slider_sticks_below_the_coulomb_limit():
+    fx, fy, fz, sx, sy, sz = spring_slider(0.0, 0.0, 0.0, 0, 0, 1.0, 1e-3, 0.0, 0.0, 1e-3, 100.0, 0.5, 10.0)
+    assert (sx, sy, sz) == pytest.approx((1e-6, 0.0, 0.0))
+    assert (fx, fy, fz) == pytest.approx((-1e-4, 0.0, 0.0))
+
+
+def test_spring_slider_slides_at_mu_fn():
+    fx, fy, fz, sx, _, _ = spring_slider(0.0, 0.0, 0.0, 0, 0, 1.0, 10.0, 0.0, 0.0, 1e-3, 1e4, 0.3, 2.0)
+    assert np.hypot(fx, fy) == pytest.approx(0.3 * 2.0) and fx < 0
+    assert -1e4 * sx == pytest.approx(fx)
+
+
+def test_spring_slider_ignores_normal_slip_and_keeps_tangent():
+    fx, fy, fz, sx, sy, sz = spring_slider(0.0, 0.0, 1e-6, 0, 0, 1.0, 0.0, 0.0, 5.0, 1e-3, 100.0, 1.0, 10.0)
+    # a spring left along the new normal is turned away from it, and normal velocity adds nothing
+    assert fz == 0.0 and sz == 0.0
+
+
+def test_zero_friction_gives_zero_force():
+    assert spring_slider(1e-6, 0, 0, 0, 0, 1.0, 1.0, 0, 0, 1e-3, 100.0, 0.0, 10.0)[:3] == (0.0, 0.0, 0.0)
+
+
+def test_rolling_torque_opposes_rolling_and_cannot_reverse_it():
+    tx, ty, tz = rolling_torque(0.0, 10.0, 3.0, 0, 0, 1.0, 0.1, 1e-3, 1.0, 1e-9, 1e-6)
+    assert tx == 0.0 and ty < 0 and tz == 0.0  # spin about the normal is not rolling
+    assert abs(ty) <= 1e-9 * 10.0 / 1e-6 + 1e-18
+    assert rolling_torque(0.0, 10.0, 0.0, 0, 0, 1.0, 0.0, 1e-3, 1.0, 1e-9, 1e-6) == (0.0, 0.0, 0.0)

@@ -1,0 +1,218 @@
+"""DEM physics, tested in layers: single collisions, conservation, analytic limits,
+dt convergence, symmetry, and reproducibility across threads and batches."""
+
+import dataclasses
+import signal
+
+import numba
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+import galton
+from galton.dem.params import make_dem_params
+from galton.dem.runner import RunInterrupted, initial_states, run_dem, simulate
+
+SPEEDS = [0.05, 0.3, 1.0, 3.0]
+
+
+@pytest.fixture(scope="module")
+def frictionless(reference):
+    return dataclasses.replace(reference.dem, friction_pin=0.0, friction_plate=0.0)
+
+
+def _head_on(board, params, speed, target):
+    """A sphere flying at ``speed`` into the row-0 centre pin (``"pin"``) or the back plate."""
+    state = np.zeros(9)
+    if target == "pin":
+        state[:3] = board.centre_x - board.contact_distance - 1e-4, 0.0, 0.5 * board.plate_gap
+        state[3] = speed
+        gap = 1e-4
+    else:  # a lattice hole, far from every pin: between two row-0 pins and one of row 1
+        state[:3] = board.centre_x + 0.5 * board.pin_pitch, -board.row_spacing / 3, 0.5 * board.plate_gap
+        state[5] = -speed
+        gap = 0.5 * board.plate_gap - 0.5 * board.particle_diameter
+    # long enough to touch, bounce and leave; too short to reach anything else
+    limit = gap / speed + 2 * params.collision_time
+    final = simulate(board, params, state, gravity=np.zeros(3), time_limit=limit, histories=False)["final_state"][0]
+    return -final[3] / speed if target == "pin" else final[5] / speed
+
+
+@pytest.mark.parametrize("target", ["pin", "plate"])
+@pytest.mark.parametrize("speed", SPEEDS)
+def test_single_impact_restitution_is_sqrt_k1_over_k2(reference, frictionless, speed, target):
+    expected = np.sqrt(frictionless.stiffness / frictionless.unloading_stiffness)
+    assert expected == pytest.approx(0.6)
+    assert _head_on(reference.board, frictionless, speed, target) == pytest.approx(expected, rel=0.01)
+
+
+def test_restitution_is_independent_of_stiffness(reference):
+    soft = make_dem_params(reference.board.particle_diameter, stiffness=2e4, friction_pin=0.0, restitution=0.8)
+    assert _head_on(reference.board, soft, 0.5, "pin") == pytest.approx(0.8, rel=0.01)
+
+
+def _free_samples(board, history):
+    """Samples at which the sphere touches nothing (contact springs hold no energy)."""
+    radius = 0.5 * board.particle_diameter
+    distance, _ = cKDTree(board.pin_positions()[:, 1:]).query(history[:, :2])
+    return ((distance > board.contact_distance) & (history[:, 2] > radius) & (history[:, 2] < board.plate_gap - radius)
+            & (history[:, 0] > radius) & (history[:, 0] < board.width - radius))
+
+
+def test_elastic_frictionless_run_conserves_energy(reference):
+    board = reference.board
+    params = make_dem_params(board.particle_diameter, restitution=1.0, friction_pin=0.0, friction_plate=0.0)
+    start = initial_states(board, reference.release, 0, 0, 1)
+    run = simulate(board, params, start, time_limit=3.0)
+    history = run["history"][0, : run["samples"][0]].astype(float)
+    radius = 0.5 * board.particle_diameter
+    inertia = 0.4 * params.mass * radius**2
+    energy = (0.5 * params.mass * (history[:, 3:6] ** 2).sum(1) + 0.5 * inertia * (history[:, 6:9] ** 2).sum(1)
+              - params.mass * history[:, :3] @ board.gravity())
+    free = _free_samples(board, history)
+    assert run["pin_contacts"][0] > 100 and free.sum() > 2000  # a long, bouncy run
+    scale = params.mass * board.in_plane_gravity() * board.height
+    # Each contact starts between two steps, a first-order impulse error of random sign.
+    assert np.ptp(energy[free]) < 5e-3 * scale
+
+
+def test_free_fall_matches_the_analytic_parabola(reference):
+    board, params = reference.board, reference.dem
+    release = dataclasses.replace(reference.release, height=0.02)
+    start = initial_states(board, release, 0, 0, 1)
+    run = simulate(board, params, start, time_limit=0.05)
+    history = run["history"][0].astype(float)
+    t = np.arange(len(history)) * params.sample_interval
+    g = board.in_plane_gravity()
+    airborne = t < np.sqrt(2 * release.height / g) - params.sample_interval
+    assert airborne.sum() > 40
+    assert np.allclose(history[airborne, 1], start[0, 1] - 0.5 * g * t[airborne] ** 2, rtol=0, atol=1e-7)
+    assert np.allclose(history[airborne, 4], -g * t[airborne], rtol=1e-6, atol=1e-6)
+    assert np.all(history[airborne, 0] == np.float32(start[0, 0]))
+
+
+def test_tilted_board_presses_on_the_back_plate():
+    config = galton.load_config("njit-70")
+    release = dataclasses.replace(config.release, height=0.005)
+    start = initial_states(config.board, release, 0, 0, 1)
+    history = simulate(config.board, config.dem, start, time_limit=0.02)["history"][0].astype(float)
+    # before the first pin, the plate carries m g cos θ: overlap oscillates about its static value
+    static = config.dem.mass * 9.80665 * np.cos(np.radians(70)) / config.dem.stiffness
+    overlap = 0.5 * config.board.particle_diameter - history[:, 2]
+    assert np.all(overlap >= -1e-12) and np.all(overlap <= 2.5 * static)
+    # Rolling without slip would need μ ≥ (2/7) tan θ = 0.78 > 0.3: the ball slides and spins up,
+    # a = g (sin θ - μ cos θ) and dω/dt = 5 μ g cos θ / (2 R).
+    g, theta, mu = 9.80665, np.radians(70), config.dem.friction_plate
+    radius = 0.5 * config.board.particle_diameter
+    t = np.arange(len(history)) * config.dem.sample_interval
+    assert np.allclose(history[:, 4], -g * (np.sin(theta) - mu * np.cos(theta)) * t, rtol=1e-3, atol=1e-5)
+    spin = 5 * mu * g * np.cos(theta) / (2 * radius) * t
+    assert np.allclose(np.abs(history[:, 6]), spin, rtol=1e-2, atol=0.05)  # F_n oscillates on the plate spring
+
+
+def test_zero_friction_leaves_rotation_untouched(reference, frictionless):
+    start = initial_states(reference.board, reference.release, 0, 0, 2)
+    start[1, 6:9] = 3.0, -5.0, 7.0  # a spinning ball keeps its spin
+    run = simulate(reference.board, frictionless, start, time_limit=1.0)
+    assert run["pin_contacts"].min() > 10
+    history = run["history"]
+    assert np.all(history[0, :, 6:9] == 0.0)
+    assert np.all(history[1, :, 6:9] == np.float32([3.0, -5.0, 7.0]))
+
+
+def test_friction_spins_the_ball(reference):
+    run = simulate(reference.board, reference.dem, initial_states(reference.board, reference.release, 0, 0, 1),
+                   time_limit=0.5)
+    assert np.abs(run["history"][0, :, 8]).max() > 1.0
+
+
+@pytest.mark.parametrize("preset", ["njit-90", "njit-70"])
+def test_mirrored_release_gives_mirrored_trajectory(preset):
+    config = galton.load_config(preset)
+    board = config.board
+    start = initial_states(board, config.release, 5, 0, 1)
+    mirrored = start.copy()
+    mirrored[:, 0] = 2 * board.centre_x - start[:, 0]
+    one = simulate(board, config.dem, start, time_limit=1.0)["history"][0].astype(float)
+    two = simulate(board, config.dem, mirrored, time_limit=1.0)["history"][0].astype(float)
+    # reflection x -> -x: vx flips; ω is a pseudovector, so ωy and ωz flip
+    two = two * np.array([-1, 1, 1, -1, 1, 1, 1, -1, -1.0])
+    two[:, 0] += 2 * board.centre_x
+    assert np.abs(one[:, :3] - two[:, :3]).max() < 1e-6
+    assert np.abs(one[:, 3:6] - two[:, 3:6]).max() < 1e-4
+    assert np.abs(one[:, 0] - board.centre_x).max() > 1e-3  # it did leave the centre line
+
+
+def _ensemble_stats(config, drops, steps_per_collision):
+    params = make_dem_params(config.board.particle_diameter, steps_per_collision=steps_per_collision)
+    start = initial_states(config.board, config.release, 1, 0, drops)
+    run = simulate(config.board, params, start, histories=False)
+    assert run["exited"].all()
+    residence = run["steps"] * params.time_step
+    exit_x = run["final_state"][:, 0] - start[:, 0]
+    return (residence.mean(), residence.std(ddof=1) / np.sqrt(drops),
+            exit_x.std(ddof=1), exit_x.std(ddof=1) / np.sqrt(2 * (drops - 1)))
+
+
+def test_halving_dt_changes_ensemble_by_less_than_its_errors():
+    config = galton.load_config("njit-90", {"board.rows": 30, "board.width": "20 cm"})
+    coarse = _ensemble_stats(config, 200, 20)
+    fine = _ensemble_stats(config, 200, 40)
+    for value in (0, 2):  # mean residence time, exit σ
+        combined = np.hypot(coarse[value + 1], fine[value + 1])
+        assert abs(coarse[value] - fine[value]) < 2 * combined
+
+
+def test_ensemble_identical_across_threads_and_batches(reference):
+    previous = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = run_dem(reference, drops=6, seed=3, batch_size=6)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        split = run_dem(reference, drops=6, seed=3, batch_size=4)
+    finally:
+        numba.set_num_threads(previous)
+    for name in ("release_x", "exit_x", "residence_time", "pin_contacts", "x", "vx", "wz"):
+        np.testing.assert_array_equal(one[name].values, split[name].values)
+    assert one.exited.all() and one.attrs["model"] == "dem"
+
+
+def test_interrupted_run_resumes_to_the_same_result(reference, tmp_path, monkeypatch):
+    import galton.dem.runner as runner
+
+    config = galton.load_config("njit-90", {"board.rows": 20, "board.width": "15 cm"})
+    whole = run_dem(config, drops=6, seed=2, batch_size=2, store=tmp_path / "whole.zarr")
+    calls = {"n": 0}
+    original = runner.simulate
+
+    def interrupt_after_first(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C while the first batch runs
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "simulate", interrupt_after_first)
+    with pytest.raises(RunInterrupted) as stop:
+        run_dem(config, drops=6, seed=2, batch_size=2, store=tmp_path / "cut.zarr")
+    assert stop.value.done == 2  # the batch in flight was finished and kept
+    monkeypatch.setattr(runner, "simulate", original)
+    resumed = run_dem(config, drops=6, seed=2, batch_size=2, store=tmp_path / "cut.zarr", resume=True)
+    assert bool(resumed.completed.all())
+    for name in ("exit_x", "residence_time", "pin_contacts", "x", "y", "wz", "n_samples"):
+        np.testing.assert_array_equal(whole[name].values, resumed[name].values)
+
+
+def test_resume_refuses_another_config(reference, tmp_path):
+    config = galton.load_config("njit-90", {"board.rows": 5})
+    run_dem(config, drops=2, seed=0, store=tmp_path / "a.zarr")
+    other = galton.load_config("njit-90", {"board.rows": 6})
+    with pytest.raises(galton.errors.ConfigError, match="--resume"):
+        run_dem(other, drops=2, seed=0, store=tmp_path / "a.zarr", resume=True)
+
+
+def test_time_limit_reports_not_exited(reference):
+    config = galton.load_config("njit-90", {"dem.time_limit": "0.2 s"})
+    ds = run_dem(config, drops=2)
+    assert not ds.exited.any()
+    assert np.allclose(ds.residence_time.values, 0.2, rtol=1e-6)
+    assert (ds.n_samples.values == 201).all()
