@@ -67,7 +67,7 @@ def test_map_writes_every_output(tmp_path):
     assert set(summary["regime_fraction"]) == {"diffusive", "periodic_bounded", "drifting"}
     assert sum(summary["regime_fraction"].values()) == pytest.approx(1.0)
     lines = (out / "exits.csv").read_text().splitlines()
-    assert lines[0].startswith("drop,release_x_m,exit_x_m") and len(lines) == 601
+    assert lines[0].startswith("drop_id,release_x_m,exit_x_m") and len(lines) == 601
     from galton.io import load_ensemble
 
     assert load_ensemble(out / "ensemble.zarr").sizes["drop_id"] == 600
@@ -107,3 +107,62 @@ def _assert_png(path, min_size=(300, 200)):
         assert image.size[0] >= min_size[0] and image.size[1] >= min_size[1]
         extrema = image.convert("L").getextrema()
         assert extrema[0] < extrema[1], "blank image"
+
+
+SMALL_BOARD = """
+[board]
+rows = 12
+width = "8 cm"
+[dem]
+drops = 8
+time_limit = "5 s"
+"""
+
+
+def test_run_then_analyze(tmp_path):
+    config = tmp_path / "small.toml"
+    config.write_text(SMALL_BOARD)
+    out = tmp_path / "dem"
+    assert main(["run", str(config), "--out", str(out), "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("drops", "exited", "residence_time_mean_s", "vx_mean_m_s", "vy_mean_m_s", "exit_std_m", "wall_time_s",
+                "ball_steps", "D_msd_m2_s", "D_msd_stderr_m2_s", "D_vacf_m2_s", "correlation_time_s", "D_radial_m2_s",
+                "radial_slope_m2", "D_variance_m2_s", "normality", "residence_time_mean_s_ci95"):
+        assert key in summary, key
+    assert summary["drops"] == 8 and summary["exited"] == 8
+    assert summary["residence_time_mean_s"] > summary["free_fall_time_s"]
+    assert summary["vy_mean_m_s"] < summary["free_fall_speed_m_s"]
+    for name in ("trajectory.png", "exit_histogram.png", "msd.png", "vacf.png", "radial.png"):
+        _assert_png(out / name)
+    assert (out / "trajectory_0.csv").read_text().startswith("t_s,x_m,y_m,z_m")
+    assert "<VTKFile" in (out / "board.vtp").read_text()[:200]
+    # a second run into the same folder must not silently overwrite it
+    assert main(["run", str(config), "--out", str(out), "--no-progress"]) == 2
+    assert main(["analyze", str(out), "--fit-window", "0.1s:0.3s", "--convention", "reference"]) == 0
+    again = json.loads((out / "summary.json").read_text())
+    assert again["D_msd_fit_window_s"] == [0.1, 0.3] and again["convention"] == "reference"
+    assert again["wall_time_s"] == summary["wall_time_s"]  # analysis merges, keeping the run's own numbers
+
+
+def test_analyze_map_run_with_residence_time(tmp_path):
+    out = tmp_path / "map"
+    assert main(["map", "--drops", "300", "--out", str(out)]) == 0
+    assert main(["analyze", str(out), "--residence-time", "6.7s", "--fit-window", "20:60"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["D_msd_fit_window_rows"] == [20.0, 60.0]
+    assert summary["D_variance_m2_s"] == pytest.approx(summary["D_variance_m2_row"] * 100 / 6.7)
+
+
+def test_analyze_refuses_a_folder_without_a_run(tmp_path):
+    status, _, err = galton("analyze", str(tmp_path))
+    assert status == 2 and err.startswith("galton: error: RUN_DIR")
+
+
+def test_tiny_dem_ensemble_reports_what_it_can(tmp_path):
+    config = tmp_path / "tiny.toml"
+    config.write_text(SMALL_BOARD)
+    out = tmp_path / "tiny"
+    assert main(["run", str(config), "--drops", "3", "--out", str(out), "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["exited"] == 3 and "residence_time_mean_s" in summary and "D_msd_m2_s" in summary
+    assert "radial_slope_m2" not in summary  # three drops make no distribution

@@ -31,12 +31,10 @@ def as_padded(series):
         for i, r in enumerate(rows):
             values[i, : len(r)] = r
     finite = np.isfinite(values)
-    lengths = finite.sum(axis=1)
-    longest = int(lengths.max(initial=0))
-    values, finite = values[:, :longest], finite[:, :longest]
     if np.any(finite[:, 1:] & ~finite[:, :-1]):
         raise ValueError("a series has a gap: NaN may only pad the end of a series")
-    return values, lengths
+    lengths = finite.sum(axis=1)
+    return values[:, : int(lengths.max(initial=0))], lengths
 
 
 def _autocorrelation_sums(values, max_lag):

@@ -35,7 +35,7 @@ class ExitDistribution:
     multimodal : bool
         More than one mode, or a U shape.
     u_shaped : bool
-        The density at the median is below half the density's maximum away from it.
+        The density at the median is below 3/4 of the highest density on each side of it.
     """
 
     bin_edges: np.ndarray
@@ -107,7 +107,9 @@ def _shape(x):
     density = kde(grid)
     padded = np.concatenate([[0.0], density, [0.0]])
     peaks, _ = signal.find_peaks(padded, prominence=0.1 * density.max())
-    u_shaped = kde(np.median(x))[0] < 0.5 * density.max()
+    centre = np.median(x)
+    flank = min(density[grid <= centre].max(), density[grid >= centre].max())
+    u_shaped = kde(centre)[0] < 0.75 * flank
     return max(1, len(peaks)), bool(u_shaped)
 
 

@@ -102,7 +102,8 @@ def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
         "pin_contacts_mean": float(ds.pin_contacts.values[exited].mean()) if n_exited else float("nan"),
     }
     curves = {}
-    if n_exited < 8:
+    if n_exited < 2:
+        summary["convention"] = convention
         return summary, curves
     displacement = (ds.exit_x - ds.release_x).values[exited]
     residence = ds.residence_time.values[exited]
@@ -112,17 +113,18 @@ def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
     summary.update(mean_with_interval(vx).as_dict("vx_mean_m_s"))
     summary.update(mean_with_interval(np.abs(vx)).as_dict("vx_abs_mean_m_s"))
     summary.update(mean_with_interval(vy).as_dict("vy_mean_m_s"))
-    dist, dist_summary = _distribution_summary(displacement, bin_width)
-    summary.update(dist_summary)
     t = residence_mean.mean
-    radial = radial_dispersion(displacement, t)
     d_var, d_var_err = variance_diffusion(displacement, t)
-    summary.update({
-        "radial_slope_m2": radial.slope, "radial_slope_stderr_m2": radial.slope_stderr, "D_radial_m2_s": radial.diffusion,
-        "D_variance_m2_s": d_var, "D_variance_stderr_m2_s": d_var_err,
-        "dispersion_per_height_m": dispersion_per_height(displacement, height),
-    })
-    curves.update({"distribution": dist, "radial": radial})
+    summary.update({"exit_mean_m": float(displacement.mean()), "exit_std_m": float(displacement.std(ddof=1)),
+                    "D_variance_m2_s": d_var, "D_variance_stderr_m2_s": d_var_err,
+                    "dispersion_per_height_m": dispersion_per_height(displacement, height)})
+    if n_exited >= 8:  # enough for a distribution, its tests and the radial curve
+        dist, dist_summary = _distribution_summary(displacement, bin_width)
+        summary.update(dist_summary)
+        radial = radial_dispersion(displacement, t)
+        summary.update({"radial_slope_m2": radial.slope, "radial_slope_stderr_m2": radial.slope_stderr,
+                        "D_radial_m2_s": radial.diffusion})
+        curves.update({"distribution": dist, "radial": radial})
     if "x" in ds:
         x = ds.x.values[exited]
         msd = msd_diffusion(x, dt, fit_window, convention)

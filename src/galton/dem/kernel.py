@@ -205,7 +205,7 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
     return final, step, samples, pin_contacts, exited
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def simulate_drops(initial, geometry, material, dt, steps_per_sample, max_steps, exit_y,
                    history, final_state, steps, samples, pin_contacts, exited):
     """Run drops ``initial[i]`` in parallel; each fills row i of every output array.

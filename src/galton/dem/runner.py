@@ -7,6 +7,7 @@ the same whatever the batch size, the thread count, or how often it was interrup
 import dataclasses
 import signal
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numba
@@ -150,11 +151,13 @@ def ensemble_attrs(config, drops, seed):
 class _Interrupt:
     """SIGINT sets a flag, so the batch in flight finishes and is saved; a second one aborts."""
 
-    def __init__(self):
+    def __init__(self, enabled=True):
         self.requested = False
+        self.enabled = enabled
 
     def __enter__(self):
-        self._previous = signal.signal(signal.SIGINT, self._handle)
+        if self.enabled:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
         return self
 
     def _handle(self, signum, frame):
@@ -163,7 +166,8 @@ class _Interrupt:
         self.requested = True
 
     def __exit__(self, *exc):
-        signal.signal(signal.SIGINT, self._previous)
+        if self.enabled:
+            signal.signal(signal.SIGINT, self._previous)
 
 
 class RunInterrupted(Exception):
@@ -207,7 +211,8 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     Raises
     ------
     RunInterrupted
-        After Ctrl-C, once the batch in flight is saved.
+        After Ctrl-C with a store, once the batch in flight is saved (without a store,
+        Ctrl-C raises KeyboardInterrupt as usual).
     """
     drops = config.dem_drops if drops is None else int(drops)
     seed = config.dem_seed if seed is None else int(seed)
@@ -229,27 +234,31 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     pieces = []
     bar = _progress_bar(drops, int(done.sum()), progress)
     started = time.perf_counter()
-    with _Interrupt() as interrupt:
+    # One writer thread stores batch k while the kernel (which releases the GIL) runs k + 1.
+    with _Interrupt(enabled=store is not None) as interrupt, ThreadPoolExecutor(max_workers=1) as writer:
+        pending = None
         for start in starts:
             stop = min(drops, start + batch_size)
             if done[start:stop].all():
                 continue
             if interrupt.requested:
-                bar.close()
-                raise RunInterrupted(int(done.sum()), drops, store)
+                break
             initial = initial_states(board, config.release, seed, start, stop - start)
             result = simulate(board, params, initial, histories=histories)
             batch = _batch_dataset(board, params, start, initial, result)
             if store is None:
                 pieces.append(batch)
-            else:
-                region = {"drop_id": slice(start, stop)}
-                batch.drop_vars("drop_id").to_zarr(str(store), region=region, mode="r+", consolidated=False)
-                # Marked complete only once its data are on disk: resume trusts this flag.
-                xr.Dataset({"completed": ("drop_id", np.ones(stop - start, dtype=bool))}).to_zarr(
-                    str(store), region=region, mode="r+", consolidated=False)
-            done[start:stop] = True
-            bar.update(stop - start)
+                done[start:stop] = True
+                bar.update(stop - start)
+                continue
+            if pending is not None:
+                _finish(pending, done, bar)
+            pending = (writer.submit(_write_batch, store, batch, start, stop), start, stop)
+        if pending is not None:
+            _finish(pending, done, bar)
+    if not done.all():
+        bar.close()
+        raise RunInterrupted(int(done.sum()), drops, store)
     bar.close()
     wall = time.perf_counter() - started
     if store is None:
@@ -262,6 +271,24 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         ds = xr.open_zarr(str(store), consolidated=False)
     ds.attrs["wall_time_s"] = wall
     return ds
+
+
+def _write_batch(store, batch, start, stop):
+    """Store one batch's drops: only the sample range they used, then their completed flags."""
+    used = -(-int(batch.n_samples.max()) // HISTORY_CHUNK) * HISTORY_CHUNK
+    region = {"drop_id": slice(start, stop), "sample": slice(0, min(used, batch.sizes["sample"]))}
+    batch.isel(sample=region["sample"]).drop_vars("drop_id").to_zarr(str(store), region=region, mode="r+",
+                                                                      consolidated=False)
+    # Marked complete only once its data are on disk: resume trusts this flag.
+    xr.Dataset({"completed": ("drop_id", np.ones(stop - start, dtype=bool))}).to_zarr(
+        str(store), region={"drop_id": region["drop_id"]}, mode="r+", consolidated=False)
+
+
+def _finish(pending, done, bar):
+    future, start, stop = pending
+    future.result()
+    done[start:stop] = True
+    bar.update(stop - start)
 
 
 def _progress_bar(total, initial, enabled):
