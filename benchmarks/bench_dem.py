@@ -37,6 +37,7 @@ def main():
     parser.add_argument("--preset", default="njit-90")
     parser.add_argument("--drops", type=int, default=None, help="default: the preset's (1500)")
     parser.add_argument("--baseline-drops", type=int, default=40)
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     config = galton.load_config(args.preset)
     board, params = config.board, config.dem
@@ -47,20 +48,26 @@ def main():
 
     sample = initial_states(board, config.release, config.dem_seed, 0, args.baseline_drops)
     simulate(board, params, sample[:2], time_limit=0.01, histories=False)  # load the cache
-    start = time.perf_counter()
-    fast = simulate(board, params, sample, histories=False)
-    t_fast = time.perf_counter() - start
     baseline = strict_kernel()
     geometry, material, exit_y = kernel_arguments(board, params)
     max_steps = int(np.ceil(params.time_limit / params.time_step))
     history = np.empty((len(sample), 1, 9), dtype=np.float32)
     steps = np.empty(len(sample), dtype=np.int64)
     baseline(sample[:2], geometry, material, params.time_step, params.steps_per_sample, 10, exit_y, history, steps)
-    start = time.perf_counter()
-    baseline(sample, geometry, material, params.time_step, params.steps_per_sample, max_steps, exit_y, history, steps)
-    t_strict = time.perf_counter() - start
-    print(f"{args.baseline_drops} drops, no histories: fast-math kernel {fast['steps'].sum() / t_fast:.3g} ball-steps/s, "
-          f"strict IEEE kernel {steps.sum() / t_strict:.3g} ball-steps/s: ratio {t_strict / t_fast * fast['steps'].sum() / steps.sum():.2f}x")
+    rates = {"fast-math kernel": [], "strict IEEE kernel": []}
+    numba.set_parallel_chunksize(1)
+    for _ in range(args.repeat):  # alternate, so both see the same machine
+        start = time.perf_counter()
+        fast = simulate(board, params, sample, histories=False)
+        rates["fast-math kernel"].append(fast["steps"].sum() / (time.perf_counter() - start))
+        start = time.perf_counter()
+        baseline(sample, geometry, material, params.time_step, params.steps_per_sample, max_steps, exit_y, history,
+                 steps)
+        rates["strict IEEE kernel"].append(steps.sum() / (time.perf_counter() - start))
+    best = {name: max(values) for name, values in rates.items()}
+    print(f"{args.baseline_drops} drops, no histories, best of {args.repeat}: "
+          + ", ".join(f"{name} {rate:.3g} ball-steps/s" for name, rate in best.items())
+          + f"; ratio {best['fast-math kernel'] / best['strict IEEE kernel']:.2f}x")
 
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()

@@ -89,6 +89,12 @@ def test_drifting_orbit_is_classified_drifting(reference):
     assert abs(path[0, -1] - path[0, 0]) > 0.4 * b.rows * b.pin_pitch
 
 
+def test_quasi_periodic_drift_is_drifting(reference):
+    # c = 0.63 in kicks about two pitches every other row, never exactly periodic
+    ds = run_map(reference.board, reference.release, MapParams(c=0.63 * 0.0254, drops=500))
+    assert np.mean(ds.regime.values == DRIFTING) > 0.95
+
+
 def test_straight_fall_between_columns_is_bounded(reference):
     b = reference.board
     path = np.full((1, b.rows), b.pin_pitch / 2)  # rectangular lattice, between two columns: no kick ever

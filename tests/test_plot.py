@@ -53,4 +53,5 @@ def test_trajectory_over_pins(tmp_path, reference):
 def test_sweep(tmp_path, reference):
     sweep = c_sweep(reference.board, reference.release, [0.002, 0.006, 0.01], drops=200)
     assert sweep.fraction_periodic_bounded.values[0] == 1.0  # below the bound: trapped
-    _check(plot.plot_sweep(sweep), tmp_path / "sweep.png", (700, 500))
+    _check(plot.plot_sweep(sweep), tmp_path / "sweep.png", (700, 400))
+    _check(plot.plot_regimes(sweep), tmp_path / "regimes.png", (700, 300))

@@ -4,6 +4,7 @@ __version__ = "0.1.0"
 
 from .config import load_config  # noqa: E402
 from .geometry import Board  # noqa: E402
+from .dem.runner import run_dem  # noqa: E402
 from .map_model import MapParams, run_map  # noqa: E402
 
-__all__ = ["Board", "MapParams", "load_config", "run_map", "__version__"]
+__all__ = ["Board", "MapParams", "load_config", "run_dem", "run_map", "__version__"]

@@ -67,7 +67,10 @@ def cmd_map(args):
                              for c in sweep.c.values]}
         io.write_summary(summary, out / "summary.json")
         sweep.to_netcdf(out / "sweep.nc")
-        plot.save(plot.plot_sweep(sweep), out / "sweep.png")
+        top, bottom = plot.new_axes_column(2)
+        plot.plot_sweep(sweep, top)
+        plot.plot_regimes(sweep, bottom)
+        plot.save(top, out / "sweep.png")
         print(f"c sweep: {len(sweep.c)} values x {params.drops} drops; "
               f"diffusive bound c = {sweep.attrs['c_bound_m'] / 0.0254:.4f} in; wrote {out}")
         return 0

@@ -139,7 +139,7 @@ def _check_key(section, key):
 def _unknown(prefix, key, known):
     close = difflib.get_close_matches(key, list(known), n=1, cutoff=0.5)
     hint = f"; did you mean '{prefix}{close[0]}'?" if close else f"; known: {', '.join(known)}"
-    raise ConfigError(prefix + key, "", "unknown key" + hint)
+    raise ConfigError(prefix + key, None, "unknown key" + hint)
 
 
 def _value(settings, section, key, positive=True):

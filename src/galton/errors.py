@@ -9,7 +9,7 @@ class ConfigError(ValueError):
     key : str
         Dotted name of the offending setting, e.g. ``"board.pin_diameter"``.
     value : object
-        The value as the user gave it.
+        The value as the user gave it (None for a key that should not be there).
     reason : str
         Why it is refused, in words a user can act on.
     """
@@ -18,4 +18,4 @@ class ConfigError(ValueError):
         self.key = key
         self.value = value
         self.reason = reason
-        super().__init__(f"{key} = {value!r}: {reason}")
+        super().__init__(f"{key}: {reason}" if value is None else f"{key} = {value!r}: {reason}")

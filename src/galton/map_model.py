@@ -30,6 +30,8 @@ REGIMES = ("diffusive", "periodic_bounded", "drifting")
 CLASSIFY_WINDOW = 48
 #: Two positions count as one lattice-equivalent point when closer than this fraction of p.
 PERIOD_TOLERANCE = 1e-6
+#: A trajectory whose net displacement is this fraction of its path length is drifting.
+DRIFT_STRAIGHTNESS = 0.8
 
 
 @dataclass(frozen=True)
@@ -162,7 +164,9 @@ def classify_tail(tail, pitch, row_offset):
     earlier plus one fixed lattice translation T (a multiple of p, plus p/2 for odd q on a
     triangular lattice): T = 0 is a bounded orbit, T != 0 a drifting one. A trajectory with
     no period that never moves a whole pitch within the window is trapped between pins
-    (bounded, though chaotic); anything else is diffusive.
+    (bounded, though chaotic); one whose net displacement is at least 80 % of the distance
+    it travelled moves ballistically (drifting, though not exactly periodic); anything else
+    is diffusive.
 
     Parameters
     ----------
@@ -193,6 +197,11 @@ def classify_tail(tail, pitch, row_offset):
             return BOUNDED if abs(translation) <= tol else DRIFTING
     if tail.max() - tail.min() < pitch:
         return BOUNDED
+    travel = 0.0
+    for j in range(1, n):
+        travel += abs(tail[j] - tail[j - 1])
+    if abs(tail[n - 1] - tail[0]) >= DRIFT_STRAIGHTNESS * travel:
+        return DRIFTING
     return DIFFUSIVE
 
 

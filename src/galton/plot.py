@@ -122,24 +122,45 @@ def plot_radial(radial, ax=None):
     return ax
 
 
+def new_axes_column(count, width=7.0, height_each=3.2):
+    """A Figure with ``count`` Axes stacked vertically, sharing x."""
+    fig = Figure(figsize=(width, height_each * count), dpi=100, layout="constrained")
+    return list(fig.subplots(count, 1, sharex=True))
+
+
 def plot_sweep(sweep, ax=None):
-    """Radial slope and exit σ against c, regime fractions, and the diffusive bound.
+    """Radial slope (log scale) and exit σ against c, with the diffusive bound.
 
     ``sweep`` is the dataset of :func:`galton.studies.c_sweep`.
     """
-    ax = ax or new_axes(7.0, 5.0)
+    ax = ax or new_axes(7.0, 4.0)
     c = sweep.c.values / 0.0254
-    ax.plot(c, sweep.radial_slope.values * CM**2, "o-", label="radial slope (cm²)")
-    ax.plot(c, sweep.exit_std.values * CM, "s-", label="exit σ (cm)")
+    ax.semilogy(c, sweep.radial_slope.values * CM**2, "o-", ms=3, label="radial slope")
     ax.axvline(sweep.attrs["c_bound_m"] / 0.0254, color="k", ls="--", label="diffusive bound")
-    ax.set_xlabel("c (in)")
-    ax.set_ylabel("slope (cm²), σ (cm)")
+    ax.set_ylabel("r² vs ln(N₀/(N₀−N)) slope (cm²)")
     right = ax.twinx()
-    for name in ("periodic_bounded", "drifting"):
-        right.plot(c, sweep[f"fraction_{name}"].values, ":", label=f"fraction {name}")
-    right.set_ylabel("fraction of drops")
-    right.set_ylim(0, 1.05)
-    lines = ax.get_legend_handles_labels()
-    more = right.get_legend_handles_labels()
-    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="upper left", fontsize=8)
+    right.semilogy(c, sweep.exit_std.values * CM, "s-", ms=3, color="tab:orange", label="exit σ")
+    right.set_ylabel("exit σ (cm)", color="tab:orange")
+    lines, more = ax.get_legend_handles_labels(), right.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="lower right", fontsize=8)
+    ax.set_xlabel("c (in)")
+    ax.set_title(f"Map c sweep, {sweep.attrs['drops']} drops per c")
+    return ax
+
+
+def plot_regimes(sweep, ax=None):
+    """Fraction of diffusive, periodic/bounded and drifting trajectories against c."""
+    ax = ax or new_axes(7.0, 3.0)
+    c = sweep.c.values / 0.0254
+    bottom = np.zeros(len(c))
+    width = np.min(np.diff(c)) if len(c) > 1 else 0.01
+    for name, colour in (("diffusive", "tab:green"), ("periodic_bounded", "tab:blue"), ("drifting", "tab:red")):
+        share = sweep[f"fraction_{name}"].values
+        ax.bar(c, share, width=width, bottom=bottom, color=colour, label=name.replace("_", "/"))
+        bottom += share
+    ax.axvline(sweep.attrs["c_bound_m"] / 0.0254, color="k", ls="--")
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("c (in)")
+    ax.set_ylabel("fraction of drops")
+    ax.legend(loc="lower right", fontsize=8)
     return ax

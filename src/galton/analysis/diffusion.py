@@ -99,6 +99,14 @@ class VacfResult:
     correlation_time_stderr: float
 
 
+def _lag_average(series, kind, dt, max_lag):
+    """Per-series and ensemble lag averages of one kind, with lags in time units."""
+    values, lengths = as_padded(series)
+    per = per_series(values, lengths, kind, max_lag)
+    mean, stderr, count = ensemble_mean(per)
+    return per, mean, stderr, count, np.arange(per.shape[1]) * dt, lengths
+
+
 def _bootstrap_rows(n, seed=0, samples=BOOTSTRAP_SAMPLES):
     rng = np.random.default_rng(seed)
     return rng.integers(0, n, size=(samples, n))
@@ -138,10 +146,7 @@ def msd_diffusion(positions, dt=1.0, fit_window=None, convention="standard", max
     True
     """
     msd_factor, _ = _factors(convention)
-    values, lengths = as_padded(positions)
-    per = per_series(values, lengths, "msd", max_lag)
-    mean, stderr, count = ensemble_mean(per)
-    lag = np.arange(per.shape[1]) * dt
+    per, mean, stderr, count, lag, lengths = _lag_average(positions, "msd", dt, max_lag)
     if fit_window is None:
         duration = np.median(lengths - 1) * dt
         fit_window = (0.2 * duration, 0.5 * duration)
@@ -186,10 +191,7 @@ def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=N
     VacfResult
     """
     _, vacf_factor = _factors(convention)
-    values, lengths = as_padded(velocities)
-    per = per_series(values, lengths, "acf", max_lag)
-    mean, stderr, count = ensemble_mean(per)
-    lag = np.arange(per.shape[1]) * dt
+    per, mean, stderr, count, lag, _ = _lag_average(velocities, "acf", dt, max_lag)
     finite = np.isfinite(mean)
     running = np.full(mean.shape, np.nan)
     running[finite] = integrate.cumulative_trapezoid(mean[finite], lag[finite], initial=0.0)

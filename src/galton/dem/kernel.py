@@ -25,10 +25,11 @@ _FAST = {"contract", "reassoc", "arcp", "nsz", "afn"}
 
 @njit(cache=True, inline="always")
 def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, max_overlap, spring, k1, k2, k_t, mu, mu_roll,
-             radius, inertia, dt):
-    """Force and torque of one touching contact (overlap > 0); updates its history in place.
+             radius, inertia, dt, fx_sum, fy_sum, fz_sum, tx_sum, ty_sum, tz_sum):
+    """Add the force and torque of one touching contact (overlap > 0) to the running sums;
+    update its history in place.
 
-    Returns (fx, fy, fz, tx, ty, tz) on the sphere (N, N m).
+    Returns the new sums (fx, fy, fz, tx, ty, tz) on the sphere (N, N m).
     """
     normal, max_overlap[slot] = latching_spring(overlap, max_overlap[slot], k1, k2)
     # Contact point at -R n: its velocity is v + ω × (-R n).
@@ -46,7 +47,8 @@ def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, max_overlap, spr
         tx += rx
         ty += ry
         tz += rz
-    return normal * nx + fx, normal * ny + fy, normal * nz + fz, tx, ty, tz
+    return (fx_sum + normal * nx + fx, fy_sum + normal * ny + fy, fz_sum + normal * nz + fz,
+            tx_sum + tx, ty_sum + ty, tz_sum + tz)
 
 
 @njit(cache=True, inline="always")
@@ -57,6 +59,13 @@ def _release(slot, max_overlap, spring):
         spring[slot, 0] = 0.0
         spring[slot, 1] = 0.0
         spring[slot, 2] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass, half_over_inertia):
+    """Velocities after half a time step of force and torque (velocity Verlet)."""
+    return (vx + half_over_mass * fx, vy + half_over_mass * fy, vz + half_over_mass * fz,
+            wx + half_over_inertia * tx, wy + half_over_inertia * ty, wz + half_over_inertia * tz)
 
 
 @njit(cache=True, fastmath=_FAST)
@@ -91,8 +100,7 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
     row_spacing, pitch, row_offset, rows, centre_x = (geometry[0], geometry[1], geometry[2], int(geometry[3]),
                                                       geometry[4])
     width, plate_gap, radius, reach = geometry[5], geometry[6], geometry[7], geometry[8]
-    k_low_even, k_high_even, k_low_odd, k_high_odd = int(geometry[9]), int(geometry[10]), int(geometry[11]), int(
-        geometry[12])
+    k_low_even, k_high_even, k_low_odd, k_high_odd = geometry[9], geometry[10], geometry[11], geometry[12]
     mass, k1, k2, k_t, mu_pin, mu_plate, mu_roll, inertia = (material[0], material[1], material[2], material[3],
                                                              material[4], material[5], material[6], material[7])
     gravity_x, gravity_y, gravity_z = mass * material[8], mass * material[9], mass * material[10]
@@ -125,12 +133,8 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
                 break
             if step >= max_steps:
                 break
-            vx += half_over_mass * fx
-            vy += half_over_mass * fy
-            vz += half_over_mass * fz
-            wx += half_over_inertia * tx
-            wy += half_over_inertia * ty
-            wz += half_over_inertia * tz
+            vx, vy, vz, wx, wy, wz = _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass,
+                                                half_over_inertia)
             x += dt * vx
             y += dt * vy
             z += dt * vz
@@ -138,12 +142,13 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
         fx, fy, fz = gravity_x, gravity_y, gravity_z
         tx = ty = tz = 0.0
         above = int(np.floor(-y * inverse_spacing))
+        across = (x - centre_x) * inverse_pitch
         for row in range(above, above + 2):
             slot = row & 1
             touching = False
             if 0 <= row < rows:
                 shift = slot * row_offset
-                k = int(np.floor((x - centre_x) * inverse_pitch - shift + 0.5))
+                k = np.floor(across - shift + 0.5)  # nearest pin of the row, as a float
                 if (k_low_odd <= k <= k_high_odd) if slot else (k_low_even <= k <= k_high_even):
                     dx = x - (centre_x + (k + shift) * pitch)
                     dy = y + row * row_spacing
@@ -151,20 +156,15 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
                     if distance2 < reach2:
                         touching = True
                         distance = np.sqrt(distance2)
-                        this_pin = row * _PIN_ID_STRIDE + k
+                        this_pin = row * _PIN_ID_STRIDE + int(k)
                         if pin_id[slot] != this_pin:
                             _release(slot, max_overlap, spring)
                             pin_id[slot] = this_pin
                             pin_contacts += 1
-                        cfx, cfy, cfz, ctx, cty, ctz = _contact(
+                        fx, fy, fz, tx, ty, tz = _contact(
                             slot, reach - distance, dx / distance, dy / distance, 0.0, vx, vy, vz, wx, wy, wz,
-                            max_overlap, spring, k1, k2, k_t, mu_pin, mu_roll, radius, inertia, dt)
-                        fx += cfx
-                        fy += cfy
-                        fz += cfz
-                        tx += ctx
-                        ty += cty
-                        tz += ctz
+                            max_overlap, spring, k1, k2, k_t, mu_pin, mu_roll, radius, inertia, dt,
+                            fx, fy, fz, tx, ty, tz)
             if not touching:
                 pin_id[slot] = -1
                 _release(slot, max_overlap, spring)
@@ -179,26 +179,16 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
             else:
                 overlap, nx, nz = x + radius - width, -1.0, 0.0
             if overlap > 0.0:
-                cfx, cfy, cfz, ctx, cty, ctz = _contact(slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz,
-                                                        max_overlap, spring, k1, k2, k_t, mu_plate, mu_roll, radius,
-                                                        inertia, dt)
-                fx += cfx
-                fy += cfy
-                fz += cfz
-                tx += ctx
-                ty += cty
-                tz += ctz
+                fx, fy, fz, tx, ty, tz = _contact(slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz, max_overlap,
+                                                  spring, k1, k2, k_t, mu_plate, mu_roll, radius, inertia, dt,
+                                                  fx, fy, fz, tx, ty, tz)
             else:
                 _release(slot, max_overlap, spring)
         if first:
             first = False
             continue
-        vx += half_over_mass * fx
-        vy += half_over_mass * fy
-        vz += half_over_mass * fz
-        wx += half_over_inertia * tx
-        wy += half_over_inertia * ty
-        wz += half_over_inertia * tz
+        vx, vy, vz, wx, wy, wz = _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass,
+                                            half_over_inertia)
         step += 1
         until_sample -= 1
     final = np.array([x, y, z, vx, vy, vz, wx, wy, wz])
