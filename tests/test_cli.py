@@ -4,6 +4,7 @@ import sys
 
 import pytest
 
+from galton import load_config
 from galton.cli import main
 
 
@@ -44,7 +45,7 @@ def test_argparse_errors_are_one_line(capsys):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize("command", [[], ["map"], ["preset"], ["pins"]])
+@pytest.mark.parametrize("command", [[], ["map"], ["run"], ["analyze"], ["export"], ["preset"], ["pins"]])
 def test_help_is_complete(command, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main([*command, "--help"])
@@ -87,7 +88,6 @@ def test_map_sweep(tmp_path):
 def test_preset_copy_round_trips(tmp_path):
     copy = tmp_path / "mine.toml"
     assert main(["preset", "njit-70", "--copy", str(copy)]) == 0
-    from galton import load_config
 
     assert load_config(copy).board == load_config("njit-70").board
 
@@ -136,6 +136,14 @@ def test_run_then_analyze(tmp_path):
         _assert_png(out / name)
     assert (out / "trajectory_0.csv").read_text().startswith("t_s,x_m,y_m,z_m")
     assert "<VTKFile" in (out / "board.vtp").read_text()[:200]
+    assert main(["export", str(out), "--drop", "2", "--drop", "5"]) == 0
+    assert (out / "trajectory_5.csv").read_text().count("\n") > 10
+    import xml.etree.ElementTree as ElementTree
+
+    piece = ElementTree.parse(out / "trajectories.vtp").getroot().find("PolyData/Piece")
+    pins = len(load_config(config).board.pin_positions())
+    assert int(piece.get("NumberOfLines")) == pins + 2
+    assert main(["export", str(out), "--drop", "99"]) == 2
     # a second run into the same folder must not silently overwrite it
     assert main(["run", str(config), "--out", str(out), "--no-progress"]) == 2
     assert main(["analyze", str(out), "--fit-window", "0.1s:0.3s", "--convention", "reference"]) == 0

@@ -122,21 +122,44 @@ def cmd_run(args):
 
 
 def cmd_analyze(args):
-    from . import io, report
+    from . import report
     from .config import config_from_toml
 
     folder = Path(args.run_dir)
+    ds = _open_run(folder)
+    config = config_from_toml(ds.attrs["config_toml"])
+    summary = report.analyze_run(ds, folder, config.board, **_analysis_options(args, rows=ds.attrs["model"] == "map"))
+    keys = [k for k in ("D_msd_m2_s", "D_vacf_m2_s", "D_radial_m2_s", "D_variance_m2_s", "D_msd_m2_row") if summary.get(k)]
+    print(", ".join(f"{k} = {summary[k]:.4g}" for k in keys) + f"; wrote {folder / 'summary.json'}")
+    return 0
+
+
+def cmd_export(args):
+    from . import report
+    from .config import config_from_toml
+
+    folder = Path(args.run_dir)
+    ds = _open_run(folder)
+    if ds.attrs["model"] == "map" and "trajectory" not in ds:
+        raise ConfigError("RUN_DIR", str(folder), "this map run kept no trajectories (run it with --trajectories yes)")
+    board = config_from_toml(ds.attrs["config_toml"]).board
+    out = Path(args.out or folder)
+    out.mkdir(parents=True, exist_ok=True)
+    report.export_drops(ds, out, board, args.drop, vtp_name=args.vtp)
+    print(f"wrote {', '.join(f'trajectory_{d}.csv' for d in args.drop)} and {args.vtp} into {out}")
+    return 0
+
+
+def _open_run(folder):
+    from . import io
+
     store = folder / "ensemble.zarr"
     if not store.exists():
         raise ConfigError("RUN_DIR", str(folder), "holds no ensemble.zarr (made by `galton run` or `galton map`)")
     ds = io.load_ensemble(store)
     if ds.attrs.get("model") == "dem" and "completed" in ds and not bool(ds.completed.all()):
         raise ConfigError("RUN_DIR", str(folder), "the run is incomplete; finish it with `galton run --resume`")
-    config = config_from_toml(ds.attrs["config_toml"])
-    summary = report.analyze_run(ds, folder, config.board, **_analysis_options(args, rows=ds.attrs["model"] == "map"))
-    keys = [k for k in ("D_msd_m2_s", "D_vacf_m2_s", "D_radial_m2_s", "D_variance_m2_s", "D_msd_m2_row") if summary.get(k)]
-    print(", ".join(f"{k} = {summary[k]:.4g}" for k in keys) + f"; wrote {folder / 'summary.json'}")
-    return 0
+    return ds
 
 
 def _analysis_options(args, rows=False):
@@ -253,6 +276,16 @@ def build_parser():
     _add_analysis_options(p)
     p.add_argument("--residence-time", metavar="TIME", help="map runs: a residence time (e.g. 6.7s) for D in m²/s")
     p.set_defaults(func=cmd_analyze)
+
+    p = commands.add_parser("export", help="export chosen drops' trajectories as CSV and VTK (ParaView)",
+                            description="Write RUN_DIR/trajectory_N.csv for each --drop N (DEM: t, position, "
+                            "velocity, ω; map: x by row) and a .vtp file with the pins and those trajectories.")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `galton run` or `galton map`")
+    p.add_argument("--drop", type=int, action="append", required=True, metavar="N",
+                   help="drop index to export (repeat for several)")
+    p.add_argument("--vtp", default="trajectories.vtp", help="VTK file name (default trajectories.vtp)")
+    p.add_argument("--out", help="folder to write into (default RUN_DIR)")
+    p.set_defaults(func=cmd_export)
 
     p = commands.add_parser("preset", help="print a built-in preset's TOML, or copy it to edit",
                             description="Print a preset's TOML file, or write it with --copy FILE.")

@@ -9,6 +9,7 @@ import numpy as np
 
 from . import io, plot
 from .analysis import analyze
+from .errors import ConfigError
 
 #: Trajectories written to the .vtp file of a DEM run.
 VTP_TRAJECTORIES = 10
@@ -72,13 +73,36 @@ def trajectory_figure(ds, board, path):
 
 
 def write_tables(ds, out, board):
-    """exits.csv; for the DEM also trajectory_0.csv and board.vtp (pins and a few paths)."""
+    """exits.csv; for the DEM also trajectory_0.csv and board.vtp (pins and the first paths)."""
     out = Path(out)
     io.write_exit_csv(ds, out / "exits.csv")
     if ds.attrs["model"] == "dem" and "x" in ds:
-        io.write_trajectory_csv(ds, 0, out / "trajectory_0.csv")
-        paths = []
-        for drop in range(min(VTP_TRAJECTORIES, ds.sizes["drop_id"])):
+        export_drops(ds, out, board, range(min(VTP_TRAJECTORIES, ds.sizes["drop_id"])), csv_drops=[0])
+
+
+def export_drops(ds, out, board, drops, csv_drops=None, vtp_name="board.vtp"):
+    """Write trajectory_N.csv for each of ``csv_drops`` (default: all of ``drops``) and one
+    VTK file of the pins with the paths of ``drops`` (DEM: x, y, z; map: x by row)."""
+    out = Path(out)
+    drops = list(drops)
+    size = ds.sizes["drop_id"]
+    for drop in drops:
+        if not 0 <= drop < size:
+            raise ConfigError("--drop", drop, f"the run has drops 0 to {size - 1}")
+    paths = []
+    for drop in drops:
+        if ds.attrs["model"] == "dem":
             n = int(ds.n_samples[drop])
             paths.append(np.column_stack([ds[name][drop].values[:n] for name in ("x", "y", "z")]))
-        io.write_vtp(board, out / "board.vtp", paths)
+        else:
+            x = ds.trajectory[drop].values + board.centre_x
+            paths.append(np.column_stack([x, -np.arange(board.rows) * board.row_spacing,
+                                          np.full(board.rows, 0.5 * board.plate_gap)]))
+    for drop in drops if csv_drops is None else csv_drops:
+        if ds.attrs["model"] == "dem":
+            io.write_trajectory_csv(ds, drop, out / f"trajectory_{drop}.csv")
+        else:
+            np.savetxt(out / f"trajectory_{drop}.csv",
+                       np.column_stack([np.arange(board.rows), ds.trajectory[drop].values]),
+                       delimiter=",", header="row,x_m", comments="", fmt=["%d", "%.9e"])
+    io.write_vtp(board, out / vtp_name, paths)

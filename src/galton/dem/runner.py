@@ -175,7 +175,8 @@ class RunInterrupted(Exception):
 
     def __init__(self, done, total, store):
         self.done, self.total, self.store = done, total, store
-        super().__init__(f"interrupted: {done} of {total} drops saved in {store}; run again with --resume")
+        super().__init__(f"interrupted: {done} of {total} drops saved in {store}; "
+                         "run the same command again with --resume to complete it")
 
 
 def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=50, progress=False,
