@@ -88,7 +88,6 @@ def test_map_sweep(tmp_path):
 def test_preset_copy_round_trips(tmp_path):
     copy = tmp_path / "mine.toml"
     assert main(["preset", "njit-70", "--copy", str(copy)]) == 0
-
     assert load_config(copy).board == load_config("njit-70").board
 
 

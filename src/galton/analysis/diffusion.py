@@ -189,6 +189,14 @@ def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=N
     Returns
     -------
     VacfResult
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> v = rng.normal(0, 1.0, (100, 1000))  # white noise: VACF = δ(τ), D = dt/2 by the trapezoid
+    >>> r = vacf_diffusion(v, dt=0.01)
+    >>> bool(abs(r.diffusion - 0.005) < 4 * r.diffusion_stderr)
+    True
     """
     _, vacf_factor = _factors(convention)
     per, mean, stderr, count, lag, _ = _lag_average(velocities, "acf", dt, max_lag)

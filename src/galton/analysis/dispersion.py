@@ -63,6 +63,12 @@ def radial_dispersion(displacement, residence_time=None):
     Returns
     -------
     RadialResult
+
+    Examples
+    --------
+    >>> spread = np.random.default_rng(0).normal(0, np.sqrt(2 * 1e-4 * 3.0), (50_000, 2))
+    >>> round(radial_dispersion(spread, residence_time=3.0).diffusion / 1e-4, 1)
+    1.0
     """
     displacement = np.asarray(displacement, dtype=float)
     radius = np.abs(displacement) if displacement.ndim == 1 else np.hypot(*displacement.T)
@@ -95,6 +101,13 @@ def variance_diffusion(displacement, residence_time):
     (float, float)
         D and its standard error, from the variance's error σ² sqrt(2/(n-1)) for
         near-Gaussian data.
+
+    Examples
+    --------
+    >>> x = np.random.default_rng(0).normal(0, np.sqrt(2 * 1e-4 * 6.0), 20_000)
+    >>> d, err = variance_diffusion(x, 6.0)
+    >>> bool(abs(d - 1e-4) < 3 * err)
+    True
     """
     displacement = np.asarray(displacement, dtype=float)
     variance = np.var(displacement, ddof=1)

@@ -63,6 +63,12 @@ def exit_distribution(displacement, bin_width=None):
     Returns
     -------
     ExitDistribution
+
+    Examples
+    --------
+    >>> dist = exit_distribution(np.random.default_rng(0).normal(0, 0.04, 2000))
+    >>> round(dist.std, 2), dist.multimodal
+    (0.04, False)
     """
     x = np.asarray(displacement, dtype=float)
     x = x[np.isfinite(x)]

@@ -49,6 +49,11 @@ def free_fall_bounds(height, in_plane_gravity, convention="standard"):
     (float, float)
         Largest speed ``sqrt(2 g∥ H)`` (m/s) and shortest time ``sqrt(2 H / g∥)`` (s); under
         ``convention="reference"`` the reference study's ``sqrt(H / 2 g∥)`` for the time.
+
+    Examples
+    --------
+    >>> [round(v, 3) for v in free_fall_bounds(0.3929, 9.80665)]
+    [2.776, 0.283]
     """
     speed = np.sqrt(2.0 * in_plane_gravity * height)
     if convention == "reference":
