@@ -110,6 +110,22 @@ def test_tilted_board_presses_on_the_back_plate():
     assert np.allclose(np.abs(history[:, 6]), spin, rtol=1e-2, atol=0.05)  # F_n oscillates on the plate spring
 
 
+@pytest.mark.parametrize("rolling_friction", [0.0, 0.05])
+def test_ball_rolls_down_the_back_plate_at_five_sevenths_g(rolling_friction):
+    # With μ = 1 > (2/7) tan θ the ball rolls without slipping; a rolling-resistance torque
+    # μ_r R N gives a = (5/7) g (sin θ - μ_r cos θ).
+    config = galton.load_config("njit-70", {"dem.friction_plate": 1.0, "dem.rolling_friction": rolling_friction})
+    release = dataclasses.replace(config.release, height=0.005)
+    start = initial_states(config.board, release, 0, 0, 1)
+    history = simulate(config.board, config.dem, start, time_limit=0.02)["history"][0].astype(float)
+    t = np.arange(len(history)) * config.dem.sample_interval
+    theta = np.radians(70)
+    expected = 5 / 7 * 9.80665 * (np.sin(theta) - rolling_friction * np.cos(theta))
+    assert -np.polyfit(t, history[:, 4], 1)[0] == pytest.approx(expected, rel=1e-4)
+    radius = 0.5 * config.board.particle_diameter
+    assert np.abs(history[5:, 4] + radius * history[5:, 6]).max() < 1e-3  # contact point at rest
+
+
 def test_zero_friction_leaves_rotation_untouched(reference, frictionless):
     start = initial_states(reference.board, reference.release, 0, 0, 2)
     start[1, 6:9] = 3.0, -5.0, 7.0  # a spinning ball keeps its spin

@@ -49,7 +49,7 @@ def _sweep_values(text):
 
 
 def cmd_map(args):
-    from . import io, plot, report
+    from . import io, report
     from .map_model import MapParams, run_map
     from .studies import c_sweep
 
@@ -61,16 +61,7 @@ def cmd_map(args):
     started = time.perf_counter()
     if args.sweep:
         sweep = c_sweep(board, release, _sweep_values(args.sweep), params.drops, params.seed)
-        summary = {"drops": params.drops, "rows": board.rows, "seed": params.seed,
-                   "c_bound_m": sweep.attrs["c_bound_m"], "wall_time_s": time.perf_counter() - started,
-                   "sweep": [{"c_m": float(c), **{k: float(sweep[k].sel(c=c)) for k in sweep.data_vars}}
-                             for c in sweep.c.values]}
-        io.write_summary(summary, out / "summary.json")
-        sweep.to_netcdf(out / "sweep.nc")
-        top, bottom = plot.new_axes_column(2)
-        plot.plot_sweep(sweep, top)
-        plot.plot_regimes(sweep, bottom)
-        plot.save(top, out / "sweep.png")
+        report.write_sweep(sweep, out, wall_time=time.perf_counter() - started)
         print(f"c sweep: {len(sweep.c)} values x {params.drops} drops; "
               f"diffusive bound c = {sweep.attrs['c_bound_m'] / 0.0254:.4f} in; wrote {out}")
         return 0

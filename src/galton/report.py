@@ -57,6 +57,21 @@ def analyze_run(ds, out, board, fit_window=None, vacf_cutoff=None, convention="s
     return summary
 
 
+def write_sweep(sweep, out, wall_time):
+    """A c sweep's summary.json (one entry per c), sweep.nc and the two-panel sweep.png."""
+    out = Path(out)
+    summary = {"drops": sweep.attrs["drops"], "rows": sweep.attrs["rows"], "seed": sweep.attrs["seed"],
+               "c_bound_m": sweep.attrs["c_bound_m"], "wall_time_s": wall_time,
+               "sweep": [{"c_m": float(c), **{k: float(sweep[k].sel(c=c)) for k in sweep.data_vars}}
+                         for c in sweep.c.values]}
+    io.write_summary(summary, out / "summary.json")
+    sweep.to_netcdf(out / "sweep.nc")
+    top, bottom = plot.new_axes_column(2)
+    plot.plot_sweep(sweep, top)
+    plot.plot_regimes(sweep, bottom)
+    plot.save(top, out / "sweep.png")
+
+
 def trajectory_figure(ds, board, path):
     """Drop 0 of an ensemble drawn over the pins (nothing when it has no history)."""
     if ds.attrs["model"] == "dem":

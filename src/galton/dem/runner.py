@@ -191,7 +191,8 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         Override ``config.dem_drops`` / ``config.dem_seed``.
     store : str or Path, optional
         Zarr store to stream results into, batch by batch (histories never all held in
-        memory). Without it the whole ensemble is kept in memory.
+        memory); an existing store is replaced unless ``resume``. Without it the whole
+        ensemble is kept in memory.
     resume : bool
         Continue an interrupted run in ``store``; the result equals an uninterrupted run.
     batch_size : int
