@@ -1,9 +1,10 @@
 """DEM throughput: ball-steps per second and the wall time of the full reference ensemble.
 
 Run by hand: ``python benchmarks/bench_dem.py [--preset njit-90] [--drops 1500]``.
-Side by side in the same process it times a baseline: the same kernel built without the
-fast-math licences (plain IEEE arithmetic, as a straightforward Numba port would be),
-on a sample of drops, so the ratio does not depend on how busy the machine is.
+Side by side in the same process, on a sample of drops, it times the baseline: the same
+kernel searching for contacts at every step instead of skipping provably contact-free
+flight (the results are bit-for-bit the same; tests check it), so the ratio does not
+depend on how busy the machine is.
 """
 
 import argparse
@@ -12,24 +13,9 @@ import tempfile
 import time
 
 import numba
-import numpy as np
 
 import galton
-from galton.dem import kernel
-from galton.dem.runner import initial_states, kernel_arguments, run_dem, simulate
-
-
-def strict_kernel():
-    """simulate_drop compiled without fast-math: the baseline."""
-    strict = numba.njit(kernel.simulate_drop.py_func)
-
-    @numba.njit(parallel=True)
-    def drops(initial, geometry, material, dt, steps_per_sample, max_steps, exit_y, history, steps):
-        for i in numba.prange(initial.shape[0]):
-            _, steps[i], _, _, _ = strict(initial[i], geometry, material, dt, steps_per_sample, max_steps, exit_y,
-                                          history[i])
-
-    return drops
+from galton.dem.runner import initial_states, run_dem, simulate
 
 
 def main():
@@ -48,26 +34,16 @@ def main():
 
     sample = initial_states(board, config.release, config.dem_seed, 0, args.baseline_drops)
     simulate(board, params, sample[:2], time_limit=0.01, histories=False)  # load the cache
-    baseline = strict_kernel()
-    geometry, material, exit_y = kernel_arguments(board, params)
-    max_steps = int(np.ceil(params.time_limit / params.time_step))
-    history = np.empty((len(sample), 1, 9), dtype=np.float32)
-    steps = np.empty(len(sample), dtype=np.int64)
-    baseline(sample[:2], geometry, material, params.time_step, params.steps_per_sample, 10, exit_y, history, steps)
-    rates = {"fast-math kernel": [], "strict IEEE kernel": []}
-    numba.set_parallel_chunksize(1)
+    rates = {"skipping free flight": [], "search every step": []}
     for _ in range(args.repeat):  # alternate, so both see the same machine
-        start = time.perf_counter()
-        fast = simulate(board, params, sample, histories=False)
-        rates["fast-math kernel"].append(fast["steps"].sum() / (time.perf_counter() - start))
-        start = time.perf_counter()
-        baseline(sample, geometry, material, params.time_step, params.steps_per_sample, max_steps, exit_y, history,
-                 steps)
-        rates["strict IEEE kernel"].append(steps.sum() / (time.perf_counter() - start))
+        for name, skip in (("skipping free flight", True), ("search every step", False)):
+            start = time.perf_counter()
+            run = simulate(board, params, sample, histories=False, skip_free_flight=skip)
+            rates[name].append(run["steps"].sum() / (time.perf_counter() - start))
     best = {name: max(values) for name, values in rates.items()}
     print(f"{args.baseline_drops} drops, no histories, best of {args.repeat}: "
           + ", ".join(f"{name} {rate:.3g} ball-steps/s" for name, rate in best.items())
-          + f"; ratio {best['fast-math kernel'] / best['strict IEEE kernel']:.2f}x")
+          + f"; ratio {best['skipping free flight'] / best['search every step']:.2f}x")
 
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()

@@ -59,21 +59,32 @@ def _free_samples(board, history):
             & (history[:, 0] > radius) & (history[:, 0] < board.width - radius))
 
 
-def test_elastic_frictionless_run_conserves_energy(reference):
-    board = reference.board
-    params = make_dem_params(board.particle_diameter, restitution=1.0, friction_pin=0.0, friction_plate=0.0)
-    start = initial_states(board, reference.release, 0, 0, 1)
-    run = simulate(board, params, start, time_limit=3.0)
-    history = run["history"][0, : run["samples"][0]].astype(float)
+def _energy_drift(board, release, steps_per_collision):
+    """Largest spread of kinetic + potential energy, over contact-free samples of 4 bouncy
+    3 s runs at e = 1, μ = 0, in units of m g∥ H."""
+    params = make_dem_params(board.particle_diameter, restitution=1.0, friction_pin=0.0, friction_plate=0.0,
+                             steps_per_collision=steps_per_collision)
+    run = simulate(board, params, initial_states(board, release, 0, 0, 4), time_limit=3.0)
     radius = 0.5 * board.particle_diameter
     inertia = 0.4 * params.mass * radius**2
-    energy = (0.5 * params.mass * (history[:, 3:6] ** 2).sum(1) + 0.5 * inertia * (history[:, 6:9] ** 2).sum(1)
-              - params.mass * history[:, :3] @ board.gravity())
-    free = _free_samples(board, history)
-    assert run["pin_contacts"][0] > 100 and free.sum() > 2000  # a long, bouncy run
-    scale = params.mass * board.in_plane_gravity() * board.height
-    # Each contact starts between two steps, a first-order impulse error of random sign.
-    assert np.ptp(energy[free]) < 5e-3 * scale
+    drifts = []
+    for i in range(4):
+        history = run["history"][i, : run["samples"][i]].astype(float)
+        energy = (0.5 * params.mass * (history[:, 3:6] ** 2).sum(1) + 0.5 * inertia * (history[:, 6:9] ** 2).sum(1)
+                  - params.mass * history[:, :3] @ board.gravity())
+        free = _free_samples(board, history)
+        assert run["pin_contacts"][i] > 100 and free.sum() > 2000  # a long, bouncy run
+        drifts.append(np.ptp(energy[free]))
+    return max(drifts) / (params.mass * board.in_plane_gravity() * board.height)
+
+
+def test_elastic_frictionless_run_conserves_energy(reference):
+    # Each contact starts between two steps: a first-order impulse error of random sign,
+    # so the energy wanders a little and converges as dt shrinks.
+    coarse = _energy_drift(reference.board, reference.release, 20)
+    fine = _energy_drift(reference.board, reference.release, 160)
+    assert coarse < 2e-2
+    assert fine < coarse / 4
 
 
 def test_free_fall_matches_the_analytic_parabola(reference):
@@ -177,6 +188,17 @@ def test_halving_dt_changes_ensemble_by_less_than_its_errors():
     for value in (0, 2):  # mean residence time, exit σ
         combined = np.hypot(coarse[value + 1], fine[value + 1])
         assert abs(coarse[value] - fine[value]) < 2 * combined
+
+
+@pytest.mark.parametrize("preset", ["njit-90", "njit-70"])
+def test_skipping_free_flight_changes_nothing(preset):
+    config = galton.load_config(preset)
+    start = initial_states(config.board, config.release, 4, 0, 3)
+    fast = simulate(config.board, config.dem, start, time_limit=3.0)
+    exhaustive = simulate(config.board, config.dem, start, time_limit=3.0, skip_free_flight=False)
+    assert fast["pin_contacts"].min() > 50
+    for name in ("history", "final_state", "steps", "pin_contacts", "exited"):
+        np.testing.assert_array_equal(fast[name], exhaustive[name])
 
 
 def test_ensemble_identical_across_threads_and_batches(reference):

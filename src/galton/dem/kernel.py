@@ -17,10 +17,6 @@ from ..contact import latching_spring, rolling_torque, spring_slider
 STATE = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
 N_SLOTS = 6
 _PIN_ID_STRIDE = 1 << 32
-#: Floating-point licences for the step loop: fused multiply-add, reassociation and
-#: reciprocals (about 1.8x faster), but NaN and infinity keep their IEEE meaning. Every drop
-#: runs the same machine code, so results stay independent of threads and batches.
-_FAST = {"contract", "reassoc", "arcp", "nsz", "afn"}
 
 
 @njit(cache=True, inline="always")
@@ -62,14 +58,32 @@ def _release(slot, max_overlap, spring):
 
 
 @njit(cache=True, inline="always")
+def _contact_free_steps(pin_gap, left_gap, right_gap, back_gap, cover_gap, vx, vy, vz, gravity, dt, max_steps):
+    """Steps the sphere provably stays out of contact, under gravity alone.
+
+    Within time T it moves at most ``v T + g T² / 2`` (v its speed, plus one step's gain,
+    as a margin), so no contact can start before that reaches the smallest gap (m).
+    """
+    gap = min(pin_gap, left_gap, right_gap, back_gap, cover_gap)
+    if gap <= 0.0:
+        return 0
+    speed = np.sqrt(vx * vx + vy * vy + vz * vz) + gravity * dt
+    reach_time = 2.0 * gap / (speed + np.sqrt(speed * speed + 2.0 * gravity * gap)) if speed + gravity > 0.0 \
+        else max_steps * dt
+    steps = min(reach_time, max_steps * dt) / dt - 1.0
+    return int(steps) if steps > 0.0 else 0
+
+
+@njit(cache=True, inline="always")
 def _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass, half_over_inertia):
     """Velocities after half a time step of force and torque (velocity Verlet)."""
     return (vx + half_over_mass * fx, vy + half_over_mass * fy, vz + half_over_mass * fz,
             wx + half_over_inertia * tx, wy + half_over_inertia * ty, wz + half_over_inertia * tz)
 
 
-@njit(cache=True, fastmath=_FAST)
-def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, exit_y, history):
+@njit(cache=True)
+def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
+                  history):
     """Integrate one drop from ``initial`` until it exits below ``exit_y`` or ``max_steps``.
 
     Parameters
@@ -89,6 +103,10 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
         Steps between samples; most steps of the drop.
     exit_y : float
         The drop has left the board when its centre is below this y (m).
+    skip_free_flight : bool
+        Skip the contact search while a bound proves no contact can begin (see
+        :func:`_contact_free_steps`); the forces, hence the results, are bit-for-bit those
+        of a search at every step.
     history : ndarray, shape (max_samples, 9), float32
         Filled with the state at t = 0, s dt, 2 s dt, ... up to the end of the drop.
 
@@ -106,6 +124,7 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
     gravity_x, gravity_y, gravity_z = mass * material[8], mass * material[9], mass * material[10]
     inverse_spacing, inverse_pitch, reach2 = 1.0 / row_spacing, 1.0 / pitch, reach * reach
     half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
+    gravity = np.sqrt(material[8] ** 2 + material[9] ** 2 + material[10] ** 2)
 
     x, y, z, vx, vy, vz, wx, wy, wz = (initial[0], initial[1], initial[2], initial[3], initial[4], initial[5],
                                        initial[6], initial[7], initial[8])
@@ -120,6 +139,7 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
     exited = False
     fx = fy = fz = tx = ty = tz = 0.0
     first = True
+    free_steps = 0
     while True:
         if until_sample == 0 and samples < max_samples:
             history[samples, 0], history[samples, 1], history[samples, 2] = x, y, z
@@ -138,23 +158,39 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
             x += dt * vx
             y += dt * vy
             z += dt * vz
+            if free_steps > 0:
+                # Proven contact-free: the force is gravity alone, exactly what a search would find.
+                free_steps -= 1
+                vx, vy, vz, wx, wy, wz = _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass,
+                                                    half_over_inertia)
+                step += 1
+                until_sample -= 1
+                continue
         # Forces at the new position, with the half-step velocity.
         fx, fy, fz = gravity_x, gravity_y, gravity_z
         tx = ty = tz = 0.0
         above = int(np.floor(-y * inverse_spacing))
         across = (x - centre_x) * inverse_pitch
+        # Squared distance to the nearest pin that could be near: rows other than these two
+        # are at least a row spacing away vertically.
+        above_y = -above * row_spacing
+        nearest2 = min(above_y + row_spacing - y, y - above_y + 2.0 * row_spacing) ** 2
+        in_contact = False
         for row in range(above, above + 2):
             slot = row & 1
             touching = False
+            dy = y + row * row_spacing
+            row_nearest2 = dy * dy  # no pin of this row can be nearer than its line
             if 0 <= row < rows:
                 shift = slot * row_offset
                 k = np.floor(across - shift + 0.5)  # nearest pin of the row, as a float
                 if (k_low_odd <= k <= k_high_odd) if slot else (k_low_even <= k <= k_high_even):
                     dx = x - (centre_x + (k + shift) * pitch)
-                    dy = y + row * row_spacing
                     distance2 = dx * dx + dy * dy
+                    row_nearest2 = distance2
                     if distance2 < reach2:
                         touching = True
+                        in_contact = True
                         distance = np.sqrt(distance2)
                         this_pin = row * _PIN_ID_STRIDE + int(k)
                         if pin_id[slot] != this_pin:
@@ -168,6 +204,7 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
             if not touching:
                 pin_id[slot] = -1
                 _release(slot, max_overlap, spring)
+            nearest2 = min(nearest2, row_nearest2)
         # Plates (slots 2, 3: normals +z, -z) and side walls (4, 5: normals +x, -x).
         for slot in range(2, N_SLOTS):
             if slot == 2:
@@ -179,11 +216,15 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
             else:
                 overlap, nx, nz = x + radius - width, -1.0, 0.0
             if overlap > 0.0:
+                in_contact = True
                 fx, fy, fz, tx, ty, tz = _contact(slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz, max_overlap,
                                                   spring, k1, k2, k_t, mu_plate, mu_roll, radius, inertia, dt,
                                                   fx, fy, fz, tx, ty, tz)
             else:
                 _release(slot, max_overlap, spring)
+        if skip_free_flight and not in_contact:
+            free_steps = _contact_free_steps(np.sqrt(nearest2) - reach, x - radius, width - radius - x, z - radius,
+                                             plate_gap - radius - z, vx, vy, vz, gravity, dt, max_steps)
         if first:
             first = False
             continue
@@ -196,7 +237,7 @@ def simulate_drop(initial, geometry, material, dt, steps_per_sample, max_steps, 
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def simulate_drops(initial, geometry, material, dt, steps_per_sample, max_steps, exit_y,
+def simulate_drops(initial, geometry, material, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
                    history, final_state, steps, samples, pin_contacts, exited):
     """Run drops ``initial[i]`` in parallel; each fills row i of every output array.
 
@@ -206,8 +247,8 @@ def simulate_drops(initial, geometry, material, dt, steps_per_sample, max_steps,
     """
     for i in prange(initial.shape[0]):
         state, n_steps, n_samples, n_pins, out = simulate_drop(initial[i], geometry, material, dt, steps_per_sample,
-                                                               max_steps, exit_y, history[i])
-        history[i, n_samples:, :] = np.nan  # here, outside the fast-math loop, NaN is safe
+                                                               max_steps, exit_y, skip_free_flight, history[i])
+        history[i, n_samples:, :] = np.nan
         final_state[i] = state
         steps[i] = n_steps
         samples[i] = n_samples

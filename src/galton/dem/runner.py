@@ -67,7 +67,7 @@ def initial_states(board, release, seed, first_drop, count):
     return states
 
 
-def simulate(board, params, initial, gravity=None, time_limit=None, histories=True):
+def simulate(board, params, initial, gravity=None, time_limit=None, histories=True, skip_free_flight=True):
     """Run the kernel on given initial states (one batch, in memory).
 
     Parameters
@@ -82,6 +82,9 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
         Override of ``params.time_limit`` (s).
     histories : bool
         Record sampled histories (else only per-drop results).
+    skip_free_flight : bool
+        Skip the contact search in provably contact-free flight (same results, faster);
+        False searches at every step, the reference the optimisation is tested against.
 
     Returns
     -------
@@ -106,7 +109,7 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
     previous = numba.set_parallel_chunksize(1)  # drops differ in length: hand them out one by one
     try:
         simulate_drops(initial, geometry, material, params.time_step, params.steps_per_sample, max_steps, exit_y,
-                       out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
+                       skip_free_flight, out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
                        out["exited"])
     finally:
         numba.set_parallel_chunksize(previous)
