@@ -28,17 +28,23 @@ def _head_on(board, params, speed, target):
         state[:3] = board.centre_x - board.contact_distance - 1e-4, 0.0, 0.5 * board.plate_gap
         state[3] = speed
         gap = 1e-4
-    else:  # a lattice hole, far from every pin: between two row-0 pins and one of row 1
+    elif target == "plate":  # a lattice hole, far from every pin: between two row-0 pins and one of row 1
         state[:3] = board.centre_x + 0.5 * board.pin_pitch, -board.row_spacing / 3, 0.5 * board.plate_gap
         state[5] = -speed
         gap = 0.5 * board.plate_gap - 0.5 * board.particle_diameter
+    else:  # the left wall, level with row 0, whose first pin is far from the wall
+        gap = 1e-4
+        state[:3] = 0.5 * board.particle_diameter + gap, 0.0, 0.5 * board.plate_gap
+        state[3] = -speed
     # long enough to touch, bounce and leave; too short to reach anything else
     limit = gap / speed + 2 * params.collision_time
-    final = simulate(board, params, state, gravity=np.zeros(3), time_limit=limit, histories=False)["final_state"][0]
-    return -final[3] / speed if target == "pin" else final[5] / speed
+    run = simulate(board, params, state, gravity=np.zeros(3), time_limit=limit, histories=False)
+    assert run["pin_contacts"][0] == (target == "pin")  # it met what it was aimed at, and nothing else
+    final = run["final_state"][0]
+    return {"pin": -final[3], "plate": final[5], "wall": final[3]}[target] / speed
 
 
-@pytest.mark.parametrize("target", ["pin", "plate"])
+@pytest.mark.parametrize("target", ["pin", "plate", "wall"])
 @pytest.mark.parametrize("speed", SPEEDS)
 def test_single_impact_restitution_is_sqrt_k1_over_k2(reference, frictionless, speed, target):
     expected = np.sqrt(frictionless.stiffness / frictionless.unloading_stiffness)
