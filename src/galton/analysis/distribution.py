@@ -50,7 +50,7 @@ class ExitDistribution:
     u_shaped: bool = False
 
 
-def exit_distribution(displacement, bin_width=None):
+def exit_distribution(displacement, bin_width=None, bin_origin=0.0):
     """Histogram, Gaussian fit, moments, normality tests and shape flags.
 
     Parameters
@@ -59,6 +59,8 @@ def exit_distribution(displacement, bin_width=None):
         Exit displacements from the release point (m), n ≥ 8.
     bin_width : float, optional
         Histogram bin width (m). Default: the Freedman-Diaconis rule.
+    bin_origin : float
+        A bin edge (m) when ``bin_width`` is given: bins are ``origin + k * width``.
 
     Returns
     -------
@@ -77,10 +79,9 @@ def exit_distribution(displacement, bin_width=None):
     if bin_width is not None:
         if bin_width <= 0:
             raise ValueError(f"bin width must be positive, not {bin_width}")
-        low = np.floor(x.min() / bin_width) * bin_width
-        edges = np.arange(low, x.max() + bin_width, bin_width)
-        if len(edges) < 2:
-            edges = np.array([low, low + bin_width])
+        low = bin_origin + np.floor((x.min() - bin_origin) / bin_width) * bin_width
+        count = int(np.floor((x.max() - low) / bin_width)) + 1
+        edges = low + bin_width * np.arange(count + 1)
     else:
         edges = np.histogram_bin_edges(x, bins="fd") if np.ptp(x) > 0 else np.array([x[0] - 0.5, x[0] + 0.5])
     counts, edges = np.histogram(x, bins=edges)

@@ -31,7 +31,7 @@ def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", reside
     residence_time : float, optional
         Map only: a residence time (s) to turn per-row quantities into per-second ones.
     bin_width : float, optional
-        Exit histogram bin width (m).
+        Exit histogram bin width (m); default one pin pitch, bins centred on the last row's pins.
 
     Returns
     -------
@@ -48,8 +48,12 @@ def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", reside
     raise ValueError(f"not a galton ensemble (attribute model = {model!r})")
 
 
-def _distribution_summary(displacement, bin_width):
-    dist = exit_distribution(displacement, bin_width)
+def _distribution_summary(displacement, bin_width, ds):
+    # Exits cluster around the last row's pins: by default one bin per pin, centred on it,
+    # like the slots under a real Galton board.
+    pitch = float(ds.attrs["pin_pitch_m"])
+    last_row_shift = ((int(ds.attrs["rows"]) - 1) % 2) * float(ds.attrs["row_offset"]) * pitch
+    dist = exit_distribution(displacement, pitch if bin_width is None else bin_width, last_row_shift - 0.5 * pitch)
     return dist, {
         "exit_mean_m": dist.mean, "exit_std_m": dist.std, "exit_skewness": dist.skewness,
         "exit_excess_kurtosis": dist.excess_kurtosis, "normality": dist.normality,
@@ -61,7 +65,7 @@ def _analyze_map(ds, fit_window, convention, residence_time, bin_width):
     displacement = (ds.exit_x - ds.release_x).values
     rows = int(ds.attrs["rows"])
     height = float(ds.attrs["height_m"])
-    dist, summary = _distribution_summary(displacement, bin_width)
+    dist, summary = _distribution_summary(displacement, bin_width, ds)
     regime = ds.regime.values
     radial = radial_dispersion(displacement, residence_time)
     summary.update({
@@ -119,7 +123,7 @@ def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
                     "D_variance_m2_s": d_var, "D_variance_stderr_m2_s": d_var_err,
                     "dispersion_per_height_m": dispersion_per_height(displacement, height)})
     if n_exited >= 8:  # enough for a distribution, its tests and the radial curve
-        dist, dist_summary = _distribution_summary(displacement, bin_width)
+        dist, dist_summary = _distribution_summary(displacement, bin_width, ds)
         summary.update(dist_summary)
         radial = radial_dispersion(displacement, t)
         summary.update({"radial_slope_m2": radial.slope, "radial_slope_stderr_m2": radial.slope_stderr,
