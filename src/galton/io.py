@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .dem.kernel import STATE as HISTORY
+
 
 def save_ensemble(ds, path):
     """Write an ensemble dataset to a Zarr store at ``path`` (replacing it)."""
@@ -17,11 +19,17 @@ def save_ensemble(ds, path):
 
 
 def load_ensemble(path):
-    """Open an ensemble written by galton (Zarr store or NetCDF file), lazily."""
+    """Open an ensemble written by galton (Zarr store or NetCDF file), lazily.
+
+    DEM histories are NaN after each drop's last sample, whatever fill value the Zarr
+    library in use gives to chunks that were never written.
+    """
     path = Path(path)
-    if path.suffix == ".nc":
-        return xr.open_dataset(path)
-    return xr.open_zarr(str(path), consolidated=False)
+    ds = xr.open_dataset(path) if path.suffix == ".nc" else xr.open_zarr(str(path), consolidated=False)
+    if ds.attrs.get("model") == "dem" and "n_samples" in ds and "sample" in ds.dims:
+        recorded = xr.DataArray(np.arange(ds.sizes["sample"]), dims="sample") < ds.n_samples
+        ds = ds.assign({name: ds[name].where(recorded) for name in HISTORY if name in ds})
+    return ds
 
 
 def _plain(value):
@@ -67,9 +75,6 @@ def write_pins_csv(board, path):
     """All pin centres: row, x (m), y (m)."""
     np.savetxt(path, board.pin_positions(), delimiter=",", header="row,x_m,y_m", comments="",
                fmt=["%d", "%.9e", "%.9e"])
-
-
-HISTORY = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
 
 
 def write_trajectory_csv(ds, drop, path):

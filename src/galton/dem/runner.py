@@ -18,6 +18,7 @@ from .. import __version__
 from ..config import settings_to_toml
 from ..errors import ConfigError
 from ..geometry import board_attrs
+from ..io import load_ensemble
 from ..rng import release_offsets
 from .kernel import STATE, simulate_drops
 
@@ -273,7 +274,7 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         ds = ds.assign_coords(time=("sample", np.arange(ds.sizes["sample"]) * params.sample_interval, {"units": "s"}))
         ds.attrs.update(attrs)
     else:
-        ds = xr.open_zarr(str(store), consolidated=False)
+        ds = load_ensemble(store)
     ds.attrs["wall_time_s"] = wall
     return ds
 
@@ -315,7 +316,9 @@ def _create_store(store, drops, max_samples, batch_size, attrs, interval):
                                         "time": ("sample", np.arange(max_samples) * interval, {"units": "s"})},
                           attrs=attrs)
     # compute=False writes the metadata and the (NumPy) coordinates; data arrive by region.
-    template.to_zarr(str(store), mode="w", compute=False, consolidated=False)
+    # Samples never written (past every drop's end) must read back as NaN, not 0.
+    encoding = {name: {"_FillValue": np.float32(np.nan)} for name in STATE}
+    template.to_zarr(str(store), mode="w", compute=False, consolidated=False, encoding=encoding)
 
 
 def _check_resumable(store, attrs, batch_size):
