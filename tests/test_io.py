@@ -1,0 +1,35 @@
+import json
+
+import numpy as np
+import xarray as xr
+
+from galton import MapParams, run_map
+from galton.io import load_ensemble, read_summary, save_ensemble, write_exit_csv, write_summary
+
+
+def test_summary_is_plain_json_with_nan_as_null(tmp_path):
+    path = tmp_path / "summary.json"
+    write_summary({"a": np.float32(1.5), "n": np.int64(3), "bad": float("nan"), "v": np.array([1.0, 2.0]),
+                   "flag": np.bool_(True), "nested": {"x": np.float64(2.0)}}, path)
+    assert json.loads(path.read_text()) == {"a": 1.5, "n": 3, "bad": None, "v": [1.0, 2.0], "flag": True,
+                                            "nested": {"x": 2.0}}
+    assert read_summary(path)["n"] == 3 and read_summary(tmp_path / "none.json") == {}
+
+
+def test_map_ensemble_round_trips_through_zarr_and_csv(tmp_path, reference):
+    ds = run_map(reference.board, reference.release, MapParams(c=0.0076, drops=50), trajectories=True)
+    save_ensemble(ds, tmp_path / "e.zarr")
+    back = load_ensemble(tmp_path / "e.zarr")
+    xr.testing.assert_identical(ds.load(), back.load())
+    write_exit_csv(ds, tmp_path / "exits.csv")
+    table = np.loadtxt(tmp_path / "exits.csv", delimiter=",", skiprows=1)
+    assert table.shape == (50, 5)
+    np.testing.assert_allclose(table[:, 2], ds.exit_x.values, rtol=1e-8)
+
+
+def test_dem_histories_read_back_nan_after_each_end(tmp_path):
+    ds = xr.Dataset({"x": (("drop_id", "sample"), np.zeros((2, 4), dtype=np.float32)),
+                     "n_samples": ("drop_id", np.array([2, 4]))}, attrs={"model": "dem"})
+    save_ensemble(ds, tmp_path / "d.zarr")  # zeros where a Zarr fill value might stand
+    back = load_ensemble(tmp_path / "d.zarr").x.values
+    assert np.isnan(back[0, 2:]).all() and np.isfinite(back[0, :2]).all() and np.isfinite(back[1]).all()
