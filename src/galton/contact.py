@@ -69,17 +69,18 @@ def spring_slider(sx, sy, sz, nx, ny, nz, ux, uy, uz, dt, k_t, mu, normal_force)
     tuple of 6 floats
         Tangential force on the sphere (fx, fy, fz) (N) and the new spring (sx, sy, sz) (m).
     """
-    length = np.sqrt(sx * sx + sy * sy + sz * sz)
     along = sx * nx + sy * ny + sz * nz
-    sx -= along * nx
-    sy -= along * ny
-    sz -= along * nz
-    projected = np.sqrt(sx * sx + sy * sy + sz * sz)
-    if projected > 0.0:
-        scale = length / projected
-        sx *= scale
-        sy *= scale
-        sz *= scale
+    if along != 0.0:  # the normal turned (a curved pin): turn the spring with it
+        length = np.sqrt(sx * sx + sy * sy + sz * sz)
+        sx -= along * nx
+        sy -= along * ny
+        sz -= along * nz
+        projected = np.sqrt(sx * sx + sy * sy + sz * sz)
+        if projected > 0.0:
+            scale = length / projected
+            sx *= scale
+            sy *= scale
+            sz *= scale
     un = ux * nx + uy * ny + uz * nz
     sx += (ux - un * nx) * dt
     sy += (uy - un * ny) * dt
