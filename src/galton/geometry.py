@@ -79,6 +79,11 @@ class Board:
         """Shift of odd rows as a fraction of the pitch: 1/2 (triangular) or 0."""
         return 0.5 if self.lattice == "triangular" else 0.0
 
+    def row_y(self, rows=None):
+        """y of the given row indices (default: every row), ``-n s`` (m)."""
+        rows = np.arange(self.rows) if rows is None else np.asarray(rows)
+        return -rows * self.row_spacing
+
     def gravity(self, g=STANDARD_GRAVITY):
         """Gravity in board coordinates, ``g (0, -sin θ, -cos θ)`` (m/s²), shape (3,)."""
         return g * np.array([0.0, -np.sin(self.angle), -np.cos(self.angle)])
@@ -109,7 +114,7 @@ class Board:
             k = np.arange(k_low, k_high + 1)
             rr, kk = np.meshgrid(row_index, k, indexing="ij")
             x = self.centre_x + (kk + parity * self.row_offset) * self.pin_pitch
-            blocks.append(np.column_stack([rr.ravel(), x.ravel(), -rr.ravel() * self.row_spacing]))
+            blocks.append(np.column_stack([rr.ravel(), x.ravel(), self.row_y(rr.ravel())]))
         pins = np.concatenate(blocks)
         return pins[np.lexsort((pins[:, 1], pins[:, 0]))]
 

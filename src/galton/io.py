@@ -78,8 +78,13 @@ def write_pins_csv(board, path):
 
 
 def write_trajectory_csv(ds, drop, path):
-    """One DEM drop's (by position) sampled history: t (s), position (m), velocity (m/s), ω (rad/s)."""
+    """One drop's path (by position in the ensemble). DEM: the sampled history, t (s),
+    position (m), velocity (m/s), ω (rad/s); map: x (m, from the centre line) after each row."""
     one = ds.isel(drop_id=drop)
+    if ds.attrs.get("model") == "map":
+        np.savetxt(path, np.column_stack([one.row.values, one.trajectory.values]), delimiter=",",
+                   header="row,x_m", comments="", fmt=["%d", "%.9e"])
+        return
     n = int(one.n_samples)
     columns = [one.time.values[:n]] + [one[name].values[:n] for name in HISTORY]
     header = "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,wx_rad_s,wy_rad_s,wz_rad_s"

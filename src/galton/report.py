@@ -83,7 +83,7 @@ def trajectory_figure(ds, board, path):
         if "trajectory" not in ds:
             return
         x = np.concatenate([[ds.release_x.values[0]], ds.trajectory[0].values]) + board.centre_x
-        y = np.concatenate([[board.contact_distance], -np.arange(board.rows) * board.row_spacing])
+        y = np.concatenate([[board.contact_distance], board.row_y()])
     plot.save(plot.plot_trajectory(board, x, y, label="drop 0"), path)
 
 
@@ -111,13 +111,8 @@ def export_drops(ds, out, board, drops, csv_drops=None, vtp_name="board.vtp"):
             paths.append(np.column_stack([ds[name][drop].values[:n] for name in ("x", "y", "z")]))
         else:
             x = ds.trajectory[drop].values + board.centre_x
-            paths.append(np.column_stack([x, -np.arange(board.rows) * board.row_spacing,
+            paths.append(np.column_stack([x, board.row_y(),
                                           np.full(board.rows, 0.5 * board.plate_gap)]))
     for drop in drops if csv_drops is None else csv_drops:
-        if ds.attrs["model"] == "dem":
-            io.write_trajectory_csv(ds, drop, out / f"trajectory_{drop}.csv")
-        else:
-            np.savetxt(out / f"trajectory_{drop}.csv",
-                       np.column_stack([np.arange(board.rows), ds.trajectory[drop].values]),
-                       delimiter=",", header="row,x_m", comments="", fmt=["%d", "%.9e"])
+        io.write_trajectory_csv(ds, drop, out / f"trajectory_{drop}.csv")
     io.write_vtp(board, out / vtp_name, paths)
