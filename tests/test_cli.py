@@ -298,6 +298,16 @@ def test_absurd_magnitudes_are_refused_before_anything_is_made(tmp_path, args, k
     assert status == 2 and err.startswith(f"galton: error: {key}") and not out.exists()
 
 
+@pytest.mark.parametrize("board, key", [('width = "1e9 m"', "board.width"), ("rows = 1000000000", "board.rows")])
+@pytest.mark.parametrize("command", ["run", "map", "pins"])
+def test_absurd_boards_are_refused_with_the_memory_they_need(tmp_path, board, key, command):
+    config = tmp_path / "huge.toml"
+    config.write_text(f"[board]\n{board}\n")
+    out = tmp_path / "never"
+    status, _, err = galton(command, str(config), "--out", str(out))
+    assert status == 2 and err.startswith(f"galton: error: {key}") and "GiB of memory" in err and not out.exists()
+
+
 def test_a_damaged_store_is_refused_and_resume_redoes_its_batches(tmp_path):
     config = tmp_path / "small.toml"
     config.write_text('[board]\nrows = 10\nwidth = "8 cm"\n')

@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -31,3 +32,82 @@ def test_any_config_builds_or_is_refused_with_its_key(overrides):
                   board.plate_gap, board.pin_pitch, board.angle, config.release.offset, config.map.c):
         assert math.isfinite(value)
     assert all(math.isfinite(v) for v in dem.surface_table().ravel())
+
+
+# --- the command line: any flags either run to finite outputs or are refused on one line ---
+
+BOARD = '[board]\nrows = 4\nwidth = "6 cm"\n[dem]\ntime_limit = "2 s"\n[map]\ndrops = 300\n'
+QUANTITIES = st.one_of(st.builds(lambda n, u: f"{n}{u}", NUMBERS, st.sampled_from(UNITS)), st.text(max_size=8))
+WHOLE = st.one_of(st.integers(-5, 3000), st.sampled_from([2**63, 2**64, 10**12]), st.text(max_size=4))
+WINDOWS = st.one_of(st.builds(lambda a, b: f"{a}:{b}", QUANTITIES, QUANTITIES),
+                    st.builds(lambda a, b: f"{a}:{b}", st.integers(-2, 6), st.integers(-2, 6)), st.text(max_size=6))
+COMMON = {"--fit-window": WINDOWS, "--bin-width": QUANTITIES, "--convention": st.sampled_from(["standard", "x"])}
+MAP_FLAGS = {**COMMON, "--c": QUANTITIES, "--drops": WHOLE, "--seed": WHOLE, "--residence-time": QUANTITIES,
+             "--trajectories": st.sampled_from(["auto", "yes", "no", "maybe"]),
+             "--sweep": st.builds(lambda a, b, c: f"{a}:{b}:{c}", QUANTITIES, QUANTITIES, QUANTITIES)}
+RUN_FLAGS = {**COMMON, "--drops": st.one_of(st.integers(-1, 3), st.sampled_from([10**12]), st.text(max_size=3)),
+             "--seed": WHOLE, "--batch-size": st.one_of(st.integers(-1, 3), st.text(max_size=3)),
+             "--vacf-cutoff": QUANTITIES}
+
+
+def _flags(table):
+    return st.dictionaries(st.sampled_from(sorted(table)), st.none(), max_size=4).flatmap(
+        lambda chosen: st.fixed_dictionaries({flag: table[flag] for flag in chosen}))
+
+
+def _command_outcome(command, flags):
+    """Run `galton COMMAND small.toml FLAGS --out DIR` in this process: (status, stderr, DIR)."""
+    import contextlib
+    import io
+    import tempfile
+    from pathlib import Path
+
+    from galton.cli import main
+
+    folder = Path(tempfile.mkdtemp(prefix="galton-property-"))
+    (folder / "small.toml").write_text(BOARD)
+    argv = [command, str(folder / "small.toml"), "--out", str(folder / "out")]
+    if command == "run":
+        argv.append("--no-progress")
+    for flag, value in flags.items():
+        argv.append(f"{flag}={value}")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            status = main(argv)
+        except SystemExit as stop:  # argparse refusals
+            status = stop.code
+    return status, err.getvalue(), folder / "out"
+
+
+def _check_outcome(status, err, out):
+    import json
+
+    assert "Traceback" not in err
+    assert status in (0, 2), err
+    if status == 2:
+        errors = [line for line in err.strip().splitlines() if "error:" in line]
+        assert len(errors) == 1 and err.strip().splitlines()[-1] == errors[0], err
+        return
+    summary = json.loads((out / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in summary"))
+
+    def finite(value):
+        if isinstance(value, dict):
+            return all(finite(v) for v in value.values())
+        if isinstance(value, list):
+            return all(finite(v) for v in value)
+        return not isinstance(value, float) or math.isfinite(value)
+
+    assert finite(summary)
+
+
+@settings(max_examples=40, deadline=None)
+@given(_flags(MAP_FLAGS))
+def test_any_map_flags_run_to_finite_outputs_or_are_refused_on_one_line(flags):
+    _check_outcome(*_command_outcome("map", flags))
+
+
+@settings(max_examples=12, deadline=None)
+@given(_flags(RUN_FLAGS))
+def test_any_run_flags_run_to_finite_outputs_or_are_refused_on_one_line(flags):
+    _check_outcome(*_command_outcome("run", flags))

@@ -2,9 +2,17 @@
 
 __version__ = "0.2.0"
 
-from .config import load_config  # noqa: E402
-from .geometry import Board  # noqa: E402
-from .dem.runner import run_dem  # noqa: E402
-from .map_model import MapParams, run_map  # noqa: E402
+# Imported on first use, so that `import galton` (and the command's start-up, which a Ctrl-C
+# may interrupt) loads no NumPy, Numba or pint until they are needed.
+_PUBLIC = {"Board": ".geometry", "MapParams": ".map_model", "load_config": ".config", "run_dem": ".dem.runner",
+           "run_map": ".map_model"}
 
-__all__ = ["Board", "MapParams", "load_config", "run_dem", "run_map", "__version__"]
+__all__ = [*_PUBLIC, "__version__"]
+
+
+def __getattr__(name):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module 'galton' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(_PUBLIC[name], __name__), name)

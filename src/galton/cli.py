@@ -83,7 +83,8 @@ def _map_run(config, analysis, out, keep):
     ds = run_map(board, release, params, trajectories=keep)
     wall = time.perf_counter() - started
     ds.attrs.update({"config_toml": settings_to_toml(config.settings), "galton_version": __version__,
-                     "wall_time_s": wall, "seed": params.seed})
+                     "software_versions": io.software_versions(), "config_name": config.name, "wall_time_s": wall,
+                     "seed": params.seed})
     io.save_ensemble(ds, out / "ensemble.zarr")
     report.write_tables(ds, out, board)
     summary = report.analyze_run(ds, out, board, **analysis)
@@ -97,13 +98,47 @@ def _map_run(config, analysis, out, keep):
 
 
 def cmd_run(args):
+    if args.replay:
+        return _replay(args)
     overrides = {f"dem.{key}": getattr(args, key) for key in ("drops", "seed") if getattr(args, key) is not None}
     config = load_config(_source(args), overrides)
     analysis = _analysis_options(args)
     if args.batch_size < 1:
         raise ConfigError("--batch-size", args.batch_size, "must be positive")
+    from .dem.runner import check_ensemble_memory
+
+    check_ensemble_memory(config.dem_drops)
     with locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
         return _dem_run(config, args, analysis, out)
+
+
+def _replay(args):
+    import tempfile
+
+    from .replay import open_replayable, replay
+
+    given = [flag for flag, value in (("CONFIG", args.config), ("--preset", args.preset), ("--drops", args.drops),
+                                      ("--seed", args.seed), ("--resume", args.resume)) if value]
+    if given:
+        raise ConfigError("--replay", args.replay, f"replays the run's own record; {given[0]} cannot be given with it")
+    folder = Path(args.replay)
+    original = open_replayable(folder)
+    with tempfile.TemporaryDirectory(prefix="galton-replay-") as scratch:
+        with locked_folder(args.out or Path(scratch) / "replay", original.attrs["model"]) as out:
+            if (out / "ensemble.zarr").exists():
+                raise ConfigError("--out", str(out), "holds a run already; choose a new --out for the replay")
+            print(f"replaying {folder} into {out}", file=sys.stderr)
+            result = replay(original, out, progress=not args.no_progress)
+    for name, (recorded, now) in result["versions"].items():
+        print(f"note: {name} {recorded or 'not recorded'} then, {now} now", file=sys.stderr)
+    what = f"{result['model']} run of {result['drops']} drops, seed {result['seed']}"
+    if result["identical"]:
+        print(f"replay of {folder}: bit-identical ({what}: every per-drop result and history)")
+        return 0
+    listed = "; ".join(f"{name} in {entry['drops']} drops (largest difference {entry['largest']:.3g})"
+                       for name, entry in result["differences"].items())
+    print(f"replay of {folder}: NOT identical ({what}): {listed}")
+    return 1
 
 
 def _dem_run(config, args, analysis, out):
@@ -293,7 +328,9 @@ def cmd_preset(args):
     if args.copy:
         if Path(args.copy).exists() and not args.force:
             raise ConfigError("--copy", args.copy, "exists already; add --force to replace it")
-        Path(args.copy).write_text(path.read_text())
+        from .io import write_text_atomic
+
+        write_text_atomic(args.copy, path.read_text())
         print(f"wrote {args.copy}; edit it and pass it to `galton run {args.copy}`")
     else:
         sys.stdout.write(path.read_text())
@@ -381,6 +418,10 @@ def build_parser():
     p.add_argument("--seed", type=int, help="random seed (overrides dem.seed)")
     p.add_argument("--out", help="output folder (default out/dem-NAME)")
     p.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
+    p.add_argument("--replay", metavar="RUN_DIR", help="run a finished DEM or map run again from its own record "
+                   "(config, drops, seed, batch size) and say whether the result is bit-identical (exit status 0) "
+                   "or not (1, with what differs); notes software versions that differ from the recorded ones. "
+                   "The replay is kept only with --out")
     p.add_argument("--batch-size", type=int, default=50, help="drops per parallel batch (default 50)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_analysis_options(p)
@@ -455,8 +496,8 @@ def build_parser():
 
 def main(argv=None):
     """Entry point: run a subcommand; bad input prints one line and returns 2."""
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
     except ConfigError as exc:
         sys.stderr.write(f"galton: error: {exc}\n")

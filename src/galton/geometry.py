@@ -15,6 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConfigError
+from .resources import check_memory
+
+#: Memory a pin costs in its table and the exports made of it (bytes).
+BYTES_PER_PIN = 256
 
 STANDARD_GRAVITY = 9.80665  # m/s^2
 LATTICES = ("triangular", "rectangular")
@@ -99,6 +103,11 @@ class Board:
         k_high = int(np.floor((self.width - self.centre_x) / self.pin_pitch - shift + 1e-9))
         return k_low, k_high
 
+    def pin_count(self):
+        """Number of pins on the board (computed without listing them)."""
+        per_row = [high - low + 1 for low, high in (self.row_pin_range(0), self.row_pin_range(1))]
+        return per_row[0] * ((self.rows + 1) // 2) + per_row[1] * (self.rows // 2)
+
     def pin_positions(self):
         """Centres of all pins.
 
@@ -160,6 +169,10 @@ def validate_board(board):
         )
     if board.width <= d_b:
         raise ConfigError("board.width", _metres(board.width), "the board is no wider than the particle")
+    # The pin table and what is made of it (figures, the VTK file) take about this much a pin.
+    per_row = board.width / board.pin_pitch
+    key, value = ("board.width", _metres(board.width)) if per_row > board.rows else ("board.rows", board.rows)
+    check_memory(key, value, BYTES_PER_PIN * board.pin_count())
 
 
 def _metres(value):

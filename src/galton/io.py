@@ -6,7 +6,7 @@ Kernels and analyses never touch files; this module and the CLI do.
 import json
 import math
 import os
-import tempfile
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -28,8 +28,36 @@ def make_folder(path, key="--out"):
 
 
 def save_ensemble(ds, path):
-    """Write an ensemble dataset to a Zarr store at ``path`` (replacing it)."""
-    ds.to_zarr(str(path), mode="w", consolidated=False)
+    """Write an ensemble dataset to a Zarr store at ``path``, replacing it whole or not at all."""
+    with atomic_output(path) as temporary:
+        ds.to_zarr(str(temporary), mode="w", consolidated=False)
+
+
+#: The libraries whose versions can change a run's numbers, recorded with every ensemble.
+NUMERIC_PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "xarray", "zarr")
+
+
+def software_versions():
+    """galton's, Python's and the numeric libraries' versions, and the machine's
+    architecture, as a JSON string (stored in an ensemble's ``software_versions``)."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    from . import __version__
+
+    versions = {"galton": __version__, "python": platform.python_version(), "machine": platform.machine()}
+    for package in NUMERIC_PACKAGES:
+        try:
+            versions[package] = version(package)
+        except PackageNotFoundError:
+            versions[package] = None
+    return json.dumps(versions)
+
+
+def save_netcdf(ds, path):
+    """Write a dataset as NetCDF, whole or not at all."""
+    with atomic_output(path) as temporary:
+        ds.to_netcdf(temporary)
 
 
 def load_ensemble(path):
@@ -127,20 +155,53 @@ def _plain(value):
     return value
 
 
-def write_text_atomic(path, text):
-    """Write ``text`` to ``path`` whole or not at all: a temporary file in the same folder,
-    flushed to disk, then renamed over ``path`` (a kill mid-write leaves the old file)."""
+#: Marks the temporary files and folders of writes in progress; a kill leaves them, and
+#: the next command to lock the folder removes them.
+PARTIAL = ".partial-"
+
+
+@contextmanager
+def atomic_output(path):
+    """Yield a temporary path beside ``path`` (same suffix, so writers that go by it still
+    work); once the block has written it, it is flushed to disk and renamed over ``path``.
+    A kill mid-write leaves ``path`` as it was. Works for files and for folders (Zarr)."""
     path = Path(path)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    temporary = path.with_name(f".{path.stem}{PARTIAL}{os.getpid()}{path.suffix}")
+    _remove(temporary)
     try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
+        yield temporary
+        if temporary.is_file():
+            with open(temporary, "rb+") as stream:
+                os.fsync(stream.fileno())
+        if path.is_dir() and temporary.is_dir():  # a folder cannot be renamed over a full one
+            retired = path.with_name(f".{path.stem}{PARTIAL}old-{os.getpid()}{path.suffix}")
+            os.replace(path, retired)
+            os.replace(temporary, path)
+            _remove(retired)
+        else:
+            os.replace(temporary, path)
     except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        _remove(temporary)
         raise
+
+
+def _remove(path):
+    if path.is_dir():
+        shutil.rmtree(path)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def remove_partial_outputs(folder):
+    """Delete what killed writes left in ``folder`` (call only while holding its lock)."""
+    for leftover in Path(folder).glob(f".*{PARTIAL}*"):
+        _remove(leftover)
+
+
+def write_text_atomic(path, text):
+    """Write ``text`` to ``path`` whole or not at all (see :func:`atomic_output`)."""
+    with atomic_output(path) as temporary:
+        temporary.write_text(text)
 
 
 #: What a galton output folder holds, written into it by the first command that uses it.
@@ -172,6 +233,7 @@ def locked_folder(path, kind=None, key="--out"):
         raise ConfigError(key, str(folder), "another galton command is writing into this folder now; "
                           "wait for it to finish or choose another --out") from None
     try:
+        remove_partial_outputs(folder)
         existing = folder_kind(folder)
         if kind is not None:
             if existing not in (None, kind):
@@ -246,13 +308,15 @@ def write_exit_csv(ds, path):
             columns[name + unit] = ds[name].values
     table = np.column_stack([np.asarray(v, dtype=float) for v in columns.values()])
     formats = ["%d" if name in ("drop_id", "regime", "exited", "pin_contacts") else "%.9e" for name in columns]
-    np.savetxt(path, table, delimiter=",", header=",".join(columns), comments="", fmt=formats)
+    with atomic_output(path) as temporary:
+        np.savetxt(temporary, table, delimiter=",", header=",".join(columns), comments="", fmt=formats)
 
 
 def write_pins_csv(board, path):
     """All pin centres: row, x (m), y (m)."""
-    np.savetxt(path, board.pin_positions(), delimiter=",", header="row,x_m,y_m", comments="",
-               fmt=["%d", "%.9e", "%.9e"])
+    with atomic_output(path) as temporary:
+        np.savetxt(temporary, board.pin_positions(), delimiter=",", header="row,x_m,y_m", comments="",
+                   fmt=["%d", "%.9e", "%.9e"])
 
 
 def write_trajectory_csv(ds, drop, path):
@@ -260,13 +324,13 @@ def write_trajectory_csv(ds, drop, path):
     position (m), velocity (m/s), ω (rad/s); map: x (m, from the centre line) after each row."""
     one = ds.isel(drop_id=drop)
     if ds.attrs.get("model") == "map":
-        np.savetxt(path, np.column_stack([one.row.values, one.trajectory.values]), delimiter=",",
-                   header="row,x_m", comments="", fmt=["%d", "%.9e"])
-        return
-    n = int(one.n_samples)
-    columns = [one.time.values[:n]] + [one[name].values[:n] for name in HISTORY]
-    header = "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,wx_rad_s,wy_rad_s,wz_rad_s"
-    np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.9e")
+        table, header, formats = np.column_stack([one.row.values, one.trajectory.values]), "row,x_m", ["%d", "%.9e"]
+    else:
+        n = int(one.n_samples)
+        table = np.column_stack([one.time.values[:n]] + [one[name].values[:n] for name in HISTORY])
+        header, formats = "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,wx_rad_s,wy_rad_s,wz_rad_s", "%.9e"
+    with atomic_output(path) as temporary:
+        np.savetxt(temporary, table, delimiter=",", header=header, comments="", fmt=formats)
 
 
 def write_vtp(board, path, trajectories=()):
@@ -294,7 +358,7 @@ def write_vtp(board, path, trajectories=()):
     def text(array, fmt):
         return " ".join(fmt % v for v in np.ravel(array))
 
-    Path(path).write_text(f"""<?xml version="1.0"?>
+    write_text_atomic(path, f"""<?xml version="1.0"?>
 <VTKFile type="PolyData" version="0.1" byte_order="LittleEndian">
   <PolyData>
     <Piece NumberOfPoints="{len(xyz)}" NumberOfVerts="0" NumberOfLines="{len(offs)}" NumberOfStrips="0" NumberOfPolys="0">

@@ -20,6 +20,7 @@ from scipy.optimize import brentq
 
 from .errors import ConfigError
 from .geometry import board_attrs
+from .resources import check_memory
 from .rng import MAX_SEED, uniform
 
 #: Regime codes stored in ensemble data, with their names.
@@ -287,20 +288,6 @@ def classify(trajectories, pitch, row_offset):
     window = min(trajectories.shape[1], CLASSIFY_WINDOW)
     return np.array([classify_tail(np.ascontiguousarray(t[-window:]), pitch, row_offset) for t in trajectories],
                     dtype=np.int8)
-
-
-def check_memory(key, value, needed_bytes):
-    """Refuse, with the estimate, a request whose arrays could not fit in this machine's memory
-    (with room for the analyses: the estimate is taken against 80 % of it)."""
-    import os
-
-    try:
-        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        return
-    if needed_bytes > 0.8 * total:
-        raise ConfigError(key, value, f"needs about {needed_bytes / 2**30:.3g} GiB of memory, more than this "
-                          f"machine's {0.8 * total / 2**30:.3g} GiB to spare")
 
 
 def check_map_memory(board, params, trajectories):

@@ -16,8 +16,11 @@ def new_axes(width=6.4, height=4.8):
 
 
 def save(ax, path):
-    """Save the Axes' figure as PNG."""
-    ax.figure.savefig(path, dpi=100)
+    """Save the Axes' figure as PNG, whole or not at all."""
+    from .io import atomic_output
+
+    with atomic_output(path) as temporary:
+        ax.figure.savefig(temporary, dpi=100)
 
 
 def plot_pins(board, ax=None, x_range=None, y_range=None):

@@ -67,6 +67,10 @@ def provenance(ds):
         wall = float(ds.compute_time.sum()) if "compute_time" in ds else ds.attrs.get("wall_time_s")
         record.update({"time_step_s": ds.attrs.get("time_step_s"), "wall_time_s": wall, "ball_steps": steps,
                        "ball_steps_per_s": steps / wall if wall else None})
+    if "software_versions" in ds.attrs:
+        import json
+
+        record["software_versions"] = json.loads(ds.attrs["software_versions"])
     return {k: v for k, v in record.items() if v is not None}
 
 
@@ -79,7 +83,7 @@ def write_sweep(sweep, out, wall_time):
                "sweep": [{"c_m": float(c), **{k: float(sweep[k].sel(c=c)) for k in sweep.data_vars}}
                          for c in sweep.c.values]}
     io.write_summary(summary, out / "summary.json")
-    sweep.to_netcdf(out / "sweep.nc")
+    io.save_netcdf(sweep, out / "sweep.nc")
     top, bottom = plot.new_axes_column(2)
     plot.plot_sweep(sweep, top)
     plot.plot_regimes(sweep, bottom)
@@ -151,7 +155,7 @@ def write_sensitivity(indices, out, wall_time, drops):
                                                 for name in fields} for f in indices.factor.values}}
                            for o in indices.observable.values}}
     io.write_summary(summary, out / "sensitivity.json")
-    indices.to_netcdf(out / "sensitivity.nc")
+    io.save_netcdf(indices, out / "sensitivity.nc")
     columns = [str(f) for f in indices.factor.values] + [str(o) for o in indices.observable.values]
     table = np.column_stack([indices.inputs.values, indices.outputs.values])
     io.write_text_atomic(out / "evaluations.csv", ",".join(columns) + "\n" + "\n".join(

@@ -17,7 +17,9 @@ import xarray as xr
 from .. import __version__
 from ..errors import ConfigError
 from ..geometry import board_attrs
-from ..io import batch_checksum, damaged_batches, load_ensemble, open_checked, settings_to_toml
+from ..io import (atomic_output, batch_checksum, damaged_batches, load_ensemble, open_checked, settings_to_toml,
+                  software_versions)
+from ..resources import check_memory
 from ..rng import MAX_SEED, release_offsets
 from ..state import STATE
 from .kernel import simulate_drops
@@ -145,7 +147,8 @@ def _batch_dataset(board, params, first_drop, initial, result, compute_time):
 def ensemble_attrs(config, drops, seed):
     """Provenance attributes of a DEM ensemble: full config, version, board and parameters."""
     params = config.dem
-    attrs = {"model": "dem", "galton_version": __version__, "config_name": config.name,
+    attrs = {"model": "dem", "galton_version": __version__, "software_versions": software_versions(),
+             "config_name": config.name,
              "config_toml": settings_to_toml(config.settings), "drops": int(drops), "seed": int(seed),
              "sample_interval_s": params.sample_interval, "time_step_s": params.time_step,
              "time_limit_s": params.time_limit, "release_offset_m": config.release.offset,
@@ -239,6 +242,7 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         raise ConfigError("dem.seed", seed, "must be a whole number from 0 to 2**63 - 1")
     if batch_size < 1:
         raise ConfigError("--batch-size", batch_size, "must be positive")
+    check_ensemble_memory(drops)
     board, params = config.board, config.dem
     max_samples = params.max_samples if histories else 1
     attrs = ensemble_attrs(config, drops, seed)
@@ -248,8 +252,9 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         store = Path(store)
         if resume and store.exists():
             done = _check_resumable(store, attrs, batch_size)
-        else:
-            _create_store(store, drops, max_samples, batch_size, attrs, params.sample_interval)
+        else:  # made whole under a temporary name: a kill mid-creation leaves no half store
+            with atomic_output(store) as temporary:
+                _create_store(temporary, drops, max_samples, batch_size, attrs, params.sample_interval)
     pieces = []
     bar = _progress_bar(drops, int(done.sum()), progress)
     started = time.perf_counter()
@@ -294,6 +299,16 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     ds.attrs["wall_time_s"] = float(ds.compute_time.sum())
     ds.attrs["session_wall_time_s"] = wall
     return ds
+
+
+#: Memory a drop's results take, with the copies the analyses make of them (bytes).
+BYTES_PER_DROP = 400
+
+
+def check_ensemble_memory(drops):
+    """Refuse (ConfigError on ``dem.drops``) an ensemble whose per-drop results and their
+    analysis would not fit in this machine's memory."""
+    check_memory("dem.drops", drops, BYTES_PER_DROP * drops)
 
 
 def _write_batch(store, batch, start, stop):

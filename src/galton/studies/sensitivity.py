@@ -16,7 +16,7 @@ import xarray as xr
 
 from ..config import load_config
 from ..errors import ConfigError
-from ..io import claim_study_folder
+from ..io import claim_study_folder, write_text_atomic
 from .factors import check_factors
 from .observables import OBSERVABLES, dem_observables
 
@@ -157,7 +157,7 @@ def _resume(folder, plan):
         text = log.read_text()
         if text and not text.endswith("\n"):  # a line cut by a kill: drop it, that point runs again
             text = text[: text.rfind("\n") + 1]
-            log.write_text(text)
+            write_text_atomic(log, text)
         for line in text.splitlines():
             try:
                 entry = json.loads(line)

@@ -1,0 +1,18 @@
+"""``galton`` and ``python -m galton``: the command, with a Ctrl-C during start-up (while
+the libraries load) answered on one line like one at any later moment."""
+
+import sys
+
+
+def main(argv=None):
+    """Run the ``galton`` command (see :func:`galton.cli.main`); returns the exit status."""
+    try:
+        from .cli import main as command
+    except KeyboardInterrupt:
+        sys.stderr.write("galton: interrupted while starting; nothing was written\n")
+        return 130
+    return command(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

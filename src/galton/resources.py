@@ -1,0 +1,23 @@
+"""What a request will cost, checked before anything is allocated or created."""
+
+import os
+
+from .errors import ConfigError
+
+
+def memory_to_spare():
+    """80 % of this machine's physical memory (bytes), leaving room for the analyses; None
+    where the platform does not say."""
+    try:
+        return 0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(key, value, needed_bytes):
+    """Refuse (ConfigError naming ``key`` and ``value``) a request whose arrays would need
+    ``needed_bytes`` (bytes), with the estimate and the limit."""
+    limit = memory_to_spare()
+    if limit is not None and needed_bytes > limit:
+        raise ConfigError(key, value, f"needs about {needed_bytes / 2**30:.3g} GiB of memory, more than this "
+                          f"machine's {limit / 2**30:.3g} GiB to spare")

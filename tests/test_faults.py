@@ -1,0 +1,99 @@
+"""Faults a real run meets: Ctrl-C and kills at any moment, replays, interrupted writes."""
+
+import json
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from galton.io import atomic_output, load_ensemble, locked_folder
+from galton.replay import compare_ensembles
+
+#: Summary entries that time the run: they differ from run to run by nature.
+TIMINGS = ("wall_time_s", "ball_steps_per_s")
+
+
+def start(*args):
+    """The installed command's entry point (`python -m galton`), started in a subprocess."""
+    return subprocess.Popen([sys.executable, "-m", "galton", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def test_sigint_and_sigkill_at_random_moments_then_resume_give_the_uninterrupted_result(tmp_path):
+    config = tmp_path / "small.toml"
+    config.write_text('[board]\nrows = 10\nwidth = "8 cm"\n')
+    run = ["run", str(config), "--drops", "16", "--batch-size", "2", "--no-progress"]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    started = time.perf_counter()
+    reference = start(*run, "--out", str(whole))
+    assert reference.wait(timeout=600) == 0, reference.stderr.read()
+    duration = time.perf_counter() - started
+    moments = random.Random(8)  # reproducible "random" moments over the whole command
+    for attempt in range(6):  # start-up, store creation, simulation, analysis, figures, summary
+        process = start(*run, "--out", str(cut), "--resume")
+        time.sleep(moments.uniform(0.2, duration))
+        process.send_signal(signal.SIGINT if attempt % 2 == 0 else signal.SIGKILL)
+        _, err = process.communicate(timeout=600)
+        assert "Traceback" not in err, err
+        if process.returncode == 2:
+            pytest.fail(f"refused after a kill: {err}")
+    final = start(*run, "--out", str(cut), "--resume")
+    _, err = final.communicate(timeout=600)
+    assert final.returncode == 0, err
+    assert compare_ensembles(load_ensemble(whole / "ensemble.zarr"), load_ensemble(cut / "ensemble.zarr")) == {}
+    first, again = (json.loads((out / "summary.json").read_text()) for out in (whole, cut))
+    assert {k: v for k, v in first.items() if k not in TIMINGS} == {k: v for k, v in again.items() if k not in TIMINGS}
+    assert sorted(p.name for p in whole.iterdir()) == sorted(p.name for p in cut.iterdir())  # no leftovers
+
+
+@pytest.mark.parametrize("delay", [0.5, 1.2])
+def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
+    out = tmp_path / "never"
+    process = start("run", "--preset", "njit-90", "--drops", "2", "--out", str(out))
+    time.sleep(delay)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=600)
+    # -2: Python re-raises the signal at exit when a library saw it first; the shell says 130 for both
+    assert process.returncode in (130, -2) and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].startswith("galton: interrupted"), err
+
+
+def test_replay_is_bit_identical_and_says_what_differs(tmp_path):
+    import zarr
+
+    from galton.cli import main
+
+    config = tmp_path / "small.toml"
+    config.write_text('[board]\nrows = 8\nwidth = "8 cm"\n')
+    run = tmp_path / "run"
+    assert main(["run", str(config), "--drops", "5", "--batch-size", "3", "--out", str(run), "--no-progress"]) == 0
+    zarr.open_group(str(run / "ensemble.zarr"), mode="r+").attrs["software_versions"] = json.dumps({"numba": "0.1"})
+    done = subprocess.run([sys.executable, "-m", "galton", "run", "--replay", str(run), "--out", str(tmp_path / "again"),
+                           "--no-progress"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0 and "bit-identical" in done.stdout, done.stderr
+    assert "numba 0.1 then" in done.stderr and "python not recorded then" in done.stderr
+    first, second = (load_ensemble(folder / "ensemble.zarr") for folder in (run, tmp_path / "again"))
+    assert compare_ensembles(first, second) == {}
+    changed = second.load()
+    changed["exit_x"][2] += 1e-15
+    changed["vy"][4, 3] = -changed["vy"][4, 3]
+    differences = compare_ensembles(first, changed)
+    assert differences.keys() == {"exit_x", "vy"} and differences["exit_x"]["drops"] == 1
+    assert differences["vy"] == {"drops": 1, "largest": pytest.approx(2 * abs(float(first.vy[4, 3])))}
+
+
+def test_an_interrupted_write_leaves_the_old_file_and_no_leftover(tmp_path):
+    target = tmp_path / "summary.json"
+    target.write_text("old")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_output(target) as temporary:
+            temporary.write_text("half")
+            raise KeyboardInterrupt
+    assert target.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]
+    left = tmp_path / ".msd.partial-99.png"  # what a SIGKILL mid-write leaves
+    left.write_text("half")
+    with locked_folder(tmp_path, key="RUN_DIR"):
+        assert not left.exists()
