@@ -1,6 +1,6 @@
 """Values measured on a real board: a small TOML file of named quantities with units.
 
-Read by ``galton calibrate dem`` (and, later, ``galton compare``). The format (see
+Read by ``galton calibrate dem`` and ``galton compare``. The format (see
 ``docs/measured-example.toml``)::
 
     name = "my board at 70 deg"
@@ -31,7 +31,14 @@ QUANTITIES = {
     "exit_std": ("exit_std_m", "length", "standard deviation of the exit positions"),
     "D_variance": ("D_variance_m2_s", "diffusivity", "D from the exit variance, σ² / 2t"),
     "radial_slope": ("radial_slope_m2", "area", "slope of r² against ln(N0 / (N0 - N))"),
+    "vx": ("vx_mean_m_s", "speed", "mean V_x = Δx / t"),
+    "D_msd": ("D_msd_m2_s", "diffusivity", "D from the mean squared displacement"),
+    "D_vacf": ("D_vacf_m2_s", "diffusivity", "D from the velocity autocorrelation (Green-Kubo)"),
+    "D_radial": ("D_radial_m2_s", "diffusivity", "D from the radial method"),
 }
+
+#: The quantities a DEM calibration can fit (ensembles run without histories).
+CALIBRATED = ("residence_time", "vy", "exit_std", "D_variance", "radial_slope")
 
 
 @dataclass(frozen=True)

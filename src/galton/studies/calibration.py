@@ -112,6 +112,12 @@ def check_calibration(source, factors, measurements, trials, drops, overrides=No
         raise ConfigError("--drops", drops, "at least 8 drops per trial are needed to measure σ and the slope")
     if not measurements:
         raise ConfigError("--measured", None, "no measured quantity to calibrate against")
+    from ..measured import CALIBRATED
+
+    for m in measurements:
+        if m.name not in CALIBRATED:
+            raise ConfigError(f"measured.quantities.{m.name}", None, "a DEM calibration fits "
+                              f"{', '.join(CALIBRATED)} (its ensembles keep no histories); leave it out here")
     check_factors(source, factors, overrides)
 
 
