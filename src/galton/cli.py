@@ -279,6 +279,39 @@ def cmd_study_sensitivity(args):
     return 0
 
 
+def cmd_study_height(args):
+    from . import report
+    from .studies.height import height_study, parse_heights
+
+    multiples = parse_heights(args.heights)
+    overrides = _settings(args.set)
+    if args.c is not None:
+        overrides["map.c"] = args.c
+    source = _source(args)
+    config = load_config(source, overrides)
+    drops = args.drops or (config.dem_drops if args.model == "dem" else config.map.drops)
+    if drops < 8:
+        raise ConfigError("--drops", drops, "at least 8 drops per height are needed for σ and its interval")
+    from .studies.height import height_configs
+
+    height_configs(source, multiples, overrides)  # every height's board checked before anything is made
+    with locked_folder(args.out or f"out/height-{args.model}-{config.name}", "height") as out:
+        started = time.perf_counter()
+        study = height_study(source, args.model, multiples, drops, args.seed, overrides, folder=out,
+                             progress=not args.no_progress)
+        summary = report.write_height(study, out, time.perf_counter() - started)
+    unit, scale = ("cm²/row", 1e4) if args.model == "map" else ("cm²/s", 1e4)
+    for entry in summary["heights"]:
+        print(f"{entry['multiple']}h ({entry['rows']} rows): σ = {entry['exit_std'] * 100:.4g} cm, "
+              f"σ²/H = {entry['sigma2_per_height'] * 100:.4g} cm [{entry['sigma2_per_height_low'] * 100:.4g}, "
+              f"{entry['sigma2_per_height_high'] * 100:.4g}], D = {entry['diffusion'] * scale:.4g} {unit}"
+              + (f"; {entry['drops_touching_walls']} drops touched a side wall" if entry["drops_touching_walls"] else ""))
+    verdict = "constant within its errors: diffusive" if summary["diffusive"] else \
+        "NOT constant within its errors: the transport is not diffusive here"
+    print(f"σ²/H is {verdict} (χ² test p = {summary['flat_p_value']:.3g}); wrote {out}")
+    return 0
+
+
 def cmd_calibrate_dem(args):
     from . import report
     from .measured import load_measured
@@ -491,6 +524,25 @@ def build_parser():
     p.add_argument("--samples", type=int, help="Morris trajectories (default 10) or Sobol' base sample, a "
                    "power of two (default 16)")
     p.set_defaults(func=cmd_study_sensitivity)
+
+    p = studies.add_parser("height", help="the board at 1h, 2h, ... rows: does σ² grow as H?",
+                           description="Run one ensemble per board height (multiples of the base board's rows; "
+                           "the width grows as sqrt(multiple) so the walls stay as far from the spread) and report "
+                           "per height σ, σ²/H and D (exit variance) with bootstrap 95 %% intervals, the drops "
+                           "that touched a side wall (DEM), and whether σ²/H is constant within its errors (χ² "
+                           "test; diffusive transport) or not (trapped or drifting). Writes height.json, "
+                           "height.nc and height.png into --out; each height is saved as it finishes and reused "
+                           "when the same study is run again.")
+    _add_source(p)
+    p.add_argument("--model", choices=("map", "dem"), default="map")
+    p.add_argument("--heights", default="1:6", help="multiples of the base rows: LOW:HIGH or a list (default 1:6)")
+    p.add_argument("--c", help="map kick amplitude with a unit (overrides map.c)")
+    p.add_argument("--drops", type=int, help="drops per height (default the config's map.drops or dem.drops)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every height")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a config override, e.g. board.rows=20")
+    p.add_argument("--out", help="output folder (default out/height-MODEL-NAME)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_study_height)
 
     calibrate = commands.add_parser("calibrate", help="fit model parameters to measurements",
                                     description="Fit model parameters to measured values.")

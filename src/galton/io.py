@@ -303,11 +303,12 @@ def write_exit_csv(ds, path):
     and the model's per-drop extras (regime; or residence time, exited, pin contacts)."""
     columns = {"drop_id": ds["drop_id"].values, "release_x_m": ds.release_x.values, "exit_x_m": ds.exit_x.values,
                "displacement_m": (ds.exit_x - ds.release_x).values}
-    for name, unit in (("regime", ""), ("residence_time", "_s"), ("exited", ""), ("pin_contacts", "")):
+    for name, unit in (("regime", ""), ("residence_time", "_s"), ("exited", ""), ("pin_contacts", ""),
+                       ("wall_contacts", "")):
         if name in ds:
             columns[name + unit] = ds[name].values
     table = np.column_stack([np.asarray(v, dtype=float) for v in columns.values()])
-    formats = ["%d" if name in ("drop_id", "regime", "exited", "pin_contacts") else "%.9e" for name in columns]
+    formats = ["%d" if name in ("drop_id", "regime", "exited", "pin_contacts", "wall_contacts") else "%.9e" for name in columns]
     with atomic_output(path) as temporary:
         np.savetxt(temporary, table, delimiter=",", header=",".join(columns), comments="", fmt=formats)
 

@@ -231,3 +231,30 @@ def plot_calibration(result, axes=None):
         ax.legend(fontsize=8, loc="upper right")
     axes[0].set_title(f"DEM calibration: {len(chi2)} trials; shaded: 68 % and 95 % intervals")
     return axes
+
+
+def plot_height(study, axes=None):
+    """The height study: σ²/H against board height H with 95 % bootstrap error bars and
+    the weighted mean (top); σ against H with the √H growth of diffusion through the first
+    point (bottom)."""
+    axes = axes or new_axes_column(2)
+    height_cm = study.height.values * CM
+    ratio = study.sigma2_per_height.values * CM
+    error = [ratio - study.sigma2_per_height_low.values * CM, study.sigma2_per_height_high.values * CM - ratio]
+    top, bottom = axes
+    top.errorbar(height_cm, ratio, yerr=error, fmt="o", capsize=3, label="σ²/H")
+    top.axhline(study.attrs["sigma2_per_height_mean_m"] * CM, color="k", ls="--", lw=1, label="weighted mean")
+    top.set_ylabel("σ²/H (cm)")
+    verdict = "constant: diffusive" if study.attrs["diffusive"] else "not constant: not diffusive"
+    top.set_title(f"Height study ({study.attrs['model']}, {study.attrs['drops']} drops per height): σ²/H {verdict} "
+                  f"(p = {study.attrs['flat_p_value']:.2g})", fontsize=9)
+    top.legend(fontsize=8)
+    sigma = study.exit_std.values * CM
+    bottom.errorbar(height_cm, sigma, yerr=[sigma - study.exit_std_low.values * CM,
+                                            study.exit_std_high.values * CM - sigma], fmt="s", capsize=3,
+                    color="tab:orange", label="exit σ")
+    bottom.plot(height_cm, sigma[0] * np.sqrt(height_cm / height_cm[0]), "k:", label="∝ √H (diffusive)")
+    bottom.set_xlabel("board height H (cm)")
+    bottom.set_ylabel("σ (cm)")
+    bottom.legend(fontsize=8)
+    return axes

@@ -88,6 +88,15 @@ def compare_ensembles(first, second):
         Per differing variable: ``drops`` (how many drops differ; every drop when the shapes
         differ) and ``largest`` (largest absolute difference, NaN where not comparable).
     """
+    import dask
+
+    # Read block by block in this thread: once in about five runs of the fault test, dask's
+    # thread pool and Zarr's event loop waited on each other here for good.
+    with dask.config.set(scheduler="synchronous"):
+        return _differences(first, second)
+
+
+def _differences(first, second):
     differences = {}
     for name in first.data_vars:
         if name in TIMINGS:

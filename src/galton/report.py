@@ -178,3 +178,23 @@ def write_calibration(result, out, wall_time, measured_info):
     axes = plot.plot_calibration(result)
     plot.save(axes[0], out / "calibration.png")
     return summary
+
+
+def write_height(study, out, wall_time):
+    """A height study's height.json (per height: σ, σ²/H, D with 95 % intervals, wall
+    contacts; the flatness test), height.nc and height.png."""
+    out = Path(out)
+    per_height = [{"height_m": float(h), **{k: (float(study[k].sel(height=h)) if study[k].dtype.kind == "f"
+                                                 else int(study[k].sel(height=h))) for k in study.data_vars}}
+                  for h in study.height.values]
+    summary = {"model": study.attrs["model"], "drops": study.attrs["drops"], "seed": study.attrs["seed"],
+               "diffusive": bool(study.attrs["diffusive"]), "flat_p_value": study.attrs["flat_p_value"],
+               "sigma2_per_height_mean_m": study.attrs["sigma2_per_height_mean_m"], "wall_time_s": wall_time,
+               "heights": per_height}
+    touched = [h for h in per_height if h["drops_touching_walls"]]
+    if touched:
+        summary["walls_reached"] = {f"{h['multiple']}h": h["drops_touching_walls"] for h in touched}
+    io.write_summary(summary, out / "height.json")
+    io.save_netcdf(study, out / "height.nc")
+    plot.save(plot.plot_height(study)[0], out / "height.png")
+    return summary

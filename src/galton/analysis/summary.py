@@ -150,6 +150,8 @@ def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
         "free_fall_speed_m_s": speed_bound, "free_fall_time_s": time_bound,
         "pin_contacts_mean": float(ds.pin_contacts.values[exited].mean()) if n_exited else float("nan"),
     }
+    if "wall_contacts" in ds:  # drops whose spread the side walls cut short
+        summary["drops_touching_walls"] = int((ds.wall_contacts.values > 0).sum())
     curves = {}
     if n_exited < 2:
         summary["skipped"] = {"all": f"{n_exited} of {summary['drops']} drops exited before the time limit: "

@@ -114,8 +114,9 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
 
     Returns
     -------
-    (ndarray, int, int, int, bool)
-        Final state, steps taken, samples written, pin contacts, whether it exited.
+    (ndarray, int, int, int, int, bool)
+        Final state, steps taken, samples written, pin contacts, side-wall contacts, whether
+        it exited.
     """
     row_spacing, pitch, row_offset, rows, centre_x = (geometry[0], geometry[1], geometry[2], int(geometry[3]),
                                                       geometry[4])
@@ -137,6 +138,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     step = 0
     until_sample = 0
     pin_contacts = 0
+    wall_contacts = 0
     exited = False
     fx = fy = fz = tx = ty = tz = 0.0
     first = True
@@ -218,6 +220,8 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 overlap, nx, nz = x + radius - width, -1.0, 0.0
             if overlap > 0.0:
                 in_contact = True
+                if slot >= 4 and max_overlap[slot] == 0.0:  # a wall contact begins
+                    wall_contacts += 1
                 fx, fy, fz, tx, ty, tz = _contact(slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz, max_overlap,
                                                   spring, k1, surface[min(slot - 1, 3)], radius, inertia, dt,
                                                   fx, fy, fz, tx, ty, tz)
@@ -234,20 +238,20 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         step += 1
         until_sample -= 1
     final = np.array([x, y, z, vx, vy, vz, wx, wy, wz])
-    return final, step, samples, pin_contacts, exited
+    return final, step, samples, pin_contacts, wall_contacts, exited
 
 
 @njit(parallel=True, cache=True, nogil=True)
 def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
-                   history, final_state, steps, samples, pin_contacts, exited):
+                   history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
     """Run drops ``initial[i]`` in parallel; each fills row i of every output array.
 
     Outputs: ``history`` (n, max_samples, 9) float32; ``final_state`` (n, 9); ``steps``,
-    ``samples``, ``pin_contacts`` (n,) int64; ``exited`` (n,) bool. A drop's result depends on
+    ``samples``, ``pin_contacts``, ``wall_contacts`` (n,) int64; ``exited`` (n,) bool. A drop's result depends on
     its initial state alone, never on the thread or the batch that ran it.
     """
     for i in prange(initial.shape[0]):
-        state, n_steps, n_samples, n_pins, out = simulate_drop(initial[i], geometry, material, surface, dt,
+        state, n_steps, n_samples, n_pins, n_walls, out = simulate_drop(initial[i], geometry, material, surface, dt,
                                                                steps_per_sample, max_steps, exit_y, skip_free_flight,
                                                                history[i])
         history[i, n_samples:, :] = np.nan
@@ -255,4 +259,5 @@ def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, m
         steps[i] = n_steps
         samples[i] = n_samples
         pin_contacts[i] = n_pins
+        wall_contacts[i] = n_walls
         exited[i] = out

@@ -93,7 +93,7 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
     -------
     dict of ndarray
         ``history`` (n, samples, 9) float32, ``final_state`` (n, 9), ``steps``, ``samples``,
-        ``pin_contacts`` (n,) int64, ``exited`` (n,) bool.
+        ``pin_contacts``, ``wall_contacts`` (n,) int64, ``exited`` (n,) bool.
     """
     initial = np.ascontiguousarray(initial, dtype=float).reshape(-1, len(STATE))
     geometry, material, surface, exit_y = kernel_arguments(board, params, gravity)
@@ -107,13 +107,14 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
         "steps": np.empty(n, dtype=np.int64),
         "samples": np.empty(n, dtype=np.int64),
         "pin_contacts": np.empty(n, dtype=np.int64),
+        "wall_contacts": np.empty(n, dtype=np.int64),
         "exited": np.empty(n, dtype=np.bool_),
     }
     previous = numba.set_parallel_chunksize(1)  # drops differ in length: hand them out one by one
     try:
         simulate_drops(initial, geometry, material, surface, params.time_step, params.steps_per_sample, max_steps, exit_y,
                        skip_free_flight, out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
-                       out["exited"])
+                       out["wall_contacts"], out["exited"])
     finally:
         numba.set_parallel_chunksize(previous)
     return out
@@ -131,6 +132,7 @@ def _batch_dataset(board, params, first_drop, initial, result, compute_time):
         "residence_time": ("drop_id", residence, {"units": "s", "long_name": "time to exit (the time limit if not exited)"}),
         "exited": ("drop_id", result["exited"], {"long_name": "left the board before the time limit"}),
         "pin_contacts": ("drop_id", result["pin_contacts"], {"long_name": "pin collisions"}),
+        "wall_contacts": ("drop_id", result["wall_contacts"], {"long_name": "side-wall collisions"}),
         "steps": ("drop_id", result["steps"], {"long_name": "time steps integrated"}),
         "n_samples": ("drop_id", result["samples"], {"long_name": "history samples recorded"}),
     }
@@ -222,7 +224,7 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     -------
     xarray.Dataset
         Per drop: ``release_x``, ``exit_x`` (m, from the centre line), ``residence_time`` (s),
-        ``exited``, ``pin_contacts``, ``steps``, ``n_samples``; over (drop_id, sample): ``x`` ...
+        ``exited``, ``pin_contacts``, ``wall_contacts``, ``steps``, ``n_samples``; over (drop_id, sample): ``x`` ...
         ``wz`` (float32, NaN after a drop's end); coordinate ``time`` (s); ``compute_time``
         (s, each drop's share of its batch's kernel time). Attributes ``wall_time_s`` (their
         sum: the simulation's time over every session of a resumed run) and
@@ -342,7 +344,7 @@ def _create_store(store, drops, max_samples, batch_size, attrs, interval):
 
     nan = da.full((drops, max_samples), np.nan, dtype=np.float32, chunks=(batch_size, HISTORY_CHUNK))
     per_drop = {"release_x": np.float64, "exit_x": np.float64, "residence_time": np.float64, "exited": bool,
-                "pin_contacts": np.int64, "steps": np.int64, "n_samples": np.int64, "compute_time": np.float64,
+                "pin_contacts": np.int64, "wall_contacts": np.int64, "steps": np.int64, "n_samples": np.int64, "compute_time": np.float64,
                 "batch_checksum": np.int64, "completed": bool}
     data = {name: ("drop_id", da.zeros(drops, dtype=dtype, chunks=batch_size)) for name, dtype in per_drop.items()}
     data.update({name: (("drop_id", "sample"), nan) for name in STATE})
