@@ -312,6 +312,28 @@ def cmd_study_height(args):
     return 0
 
 
+def cmd_study_convergence(args):
+    from . import report
+    from .studies.convergence import convergence, ergodicity_of_run
+
+    folder = Path(args.run_dir)
+    ds = _open_run(folder)
+    with locked_folder(args.out or f"out/convergence-{folder.name}", "convergence") as out:
+        try:
+            study = convergence(ds, args.seed)
+            ergodic = ergodicity_of_run(ds, args.seed)
+        except ValueError as exc:
+            raise ConfigError("RUN_DIR", str(folder), str(exc)) from None
+        summary = report.write_convergence(study, ergodic, out, folder)
+    last = summary["subsets"][-1]
+    print(f"{len(summary['subsets'])} nested subsets up to {last['drops']} drops: σ = {last['exit_std'] * 100:.4g} cm "
+          f"[{last['exit_std_low'] * 100:.4g}, {last['exit_std_high'] * 100:.4g}]")
+    if ergodic is not None:
+        print(f"ergodicity: D time-averaged / D ensemble = {ergodic.ratio:.3f} ± {ergodic.ratio_stderr:.3f}")
+    print(f"wrote {out}")
+    return 0
+
+
 def cmd_calibrate_dem(args):
     from . import report
     from .measured import load_measured
@@ -543,6 +565,18 @@ def build_parser():
     p.add_argument("--out", help="output folder (default out/height-MODEL-NAME)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_study_height)
+
+    p = studies.add_parser("convergence", help="how a finished run's answers settle with the number of drops",
+                           description="Read a finished run (simulating nothing) and compute σ, D by every route "
+                           "it supports and the residence time on nested subsets of its first 10, 20, 50, ... "
+                           "drops, with 95 %% bands (bootstrap for σ and the residence time, the analyses' own "
+                           "errors for D); for DEM runs also the ergodicity test: the time-origin-averaged MSD "
+                           "of single trajectories against the ensemble MSD from release, and the ratio of their "
+                           "D. Writes convergence.json, convergence.nc, convergence.png and ergodicity.png.")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `galton run` or `galton map`")
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstraps")
+    p.add_argument("--out", help="output folder (default out/convergence-RUN)")
+    p.set_defaults(func=cmd_study_convergence)
 
     calibrate = commands.add_parser("calibrate", help="fit model parameters to measurements",
                                     description="Fit model parameters to measured values.")

@@ -95,8 +95,8 @@ def summary_estimates(summary, model):
         residence = summary.get("residence_time_s")
         found = {"residence_time": None if residence is None else Estimate(float(residence)),
                  "D_msd_row": _symmetric(summary.get("D_msd_m2_row"), summary.get("D_msd_stderr_m2_row")),
-                 "D_variance_row": _relative(summary.get("D_variance_m2_row"), 1.0,
-                                             math.sqrt(2 / (count - 1)) if count > 1 else None)}
+                 "D_variance_row": _symmetric(summary.get("D_variance_m2_row"),
+                                              summary.get("D_variance_stderr_m2_row"))}
     else:
         raise ConfigError("RUN_DIR", model, "is not a DEM or map run")
     slope, slope_stderr = summary.get("radial_slope_m2"), summary.get("radial_slope_stderr_m2")

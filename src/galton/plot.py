@@ -258,3 +258,47 @@ def plot_height(study, axes=None):
     bottom.set_ylabel("σ (cm)")
     bottom.legend(fontsize=8)
     return axes
+
+
+def plot_convergence(study, axes=None):
+    """σ (top), every D route (middle) and the residence time (bottom, DEM) against the
+    number of drops, with 95 % bands."""
+    panels = [["exit_std"], [k for k in ("D_msd", "D_vacf", "D_radial", "D_variance", "D_msd_row", "D_variance_row")
+                             if k in study], ["residence_time"] if "residence_time" in study else []]
+    panels = [p for p in panels if p]
+    axes = axes or new_axes_column(len(panels))
+    n = study.drops.values
+    labels = {"exit_std": ("σ", CM, "σ (cm)"), "residence_time": ("residence time", 1.0, "residence time (s)"),
+              "D_msd": ("MSD", CM**2, None), "D_vacf": ("VACF", CM**2, None), "D_radial": ("radial", CM**2, None),
+              "D_variance": ("exit variance", CM**2, None), "D_msd_row": ("MSD", CM**2, None),
+              "D_variance_row": ("exit variance", CM**2, None)}
+    for ax, names in zip(axes, panels):
+        for name in names:
+            label, scale, _ = labels[name]
+            line, = ax.plot(n, study[name].values * scale, "o-", ms=3, label=label)
+            ax.fill_between(n, study[f"{name}_low"].values * scale, study[f"{name}_high"].values * scale,
+                            color=line.get_color(), alpha=0.2)
+        unit = "cm²/row" if names[0].endswith("_row") else "cm²/s"
+        ax.set_ylabel(labels[names[0]][2] or f"D ({unit})")
+        ax.set_xscale("log")
+        if len(names) > 1 or names[0].startswith("D"):
+            ax.legend(fontsize=8, title="D by", title_fontsize=8)
+    axes[0].set_title(f"Convergence with the number of drops ({study.attrs['model']} run); bands: 95 %", fontsize=9)
+    axes[-1].set_xlabel("drops in the subset")
+    return axes
+
+
+def plot_ergodicity(result, ax=None):
+    """Time-origin-averaged MSD of single trajectories against the ensemble MSD from
+    release, with the fit window and the ratio of their D."""
+    ax = ax or new_axes()
+    tamsd = result.time_averaged
+    ax.plot(tamsd.lag, tamsd.msd * CM**2, lw=1.2, label=f"time-averaged, D = {tamsd.diffusion * CM**2:.3g} cm²/s")
+    ax.plot(result.lag, result.ensemble * CM**2, lw=1.2,
+            label=f"ensemble from release, D = {result.ensemble_diffusion * CM**2:.3g} cm²/s")
+    ax.axvspan(*tamsd.fit_window, color="tab:orange", alpha=0.12, label="fit window")
+    ax.set_xlabel("lag τ (s)")
+    ax.set_ylabel("MSD (cm²)")
+    ax.set_title(f"Ergodicity: D ratio (time / ensemble) = {result.ratio:.3f} ± {result.ratio_stderr:.3f}", fontsize=9)
+    ax.legend(fontsize=8)
+    return ax

@@ -198,3 +198,22 @@ def write_height(study, out, wall_time):
     io.save_netcdf(study, out / "height.nc")
     plot.save(plot.plot_height(study)[0], out / "height.png")
     return summary
+
+
+def write_convergence(study, ergodicity, out, run_folder):
+    """A convergence study's convergence.json, convergence.nc, convergence.png and, for DEM
+    runs with histories, ergodicity.png."""
+    out = Path(out)
+    summary = {"run": str(run_folder), "model": study.attrs["model"], "total_drops": study.attrs["total_drops"],
+               "subsets": [{"drops": int(n), **{k: float(study[k].sel(drops=n)) for k in study.data_vars}}
+                           for n in study.drops.values]}
+    if ergodicity is not None:
+        summary.update({"ergodicity_ratio": ergodicity.ratio, "ergodicity_ratio_stderr": ergodicity.ratio_stderr,
+                        "D_time_averaged_m2_s": ergodicity.time_averaged.diffusion,
+                        "D_ensemble_m2_s": ergodicity.ensemble_diffusion,
+                        "fit_window_s": list(ergodicity.time_averaged.fit_window)})
+        plot.save(plot.plot_ergodicity(ergodicity), out / "ergodicity.png")
+    io.write_summary(summary, out / "convergence.json")
+    io.save_netcdf(study, out / "convergence.nc")
+    plot.save(plot.plot_convergence(study)[0], out / "convergence.png")
+    return summary

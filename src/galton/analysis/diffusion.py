@@ -168,6 +168,91 @@ def msd_diffusion(positions, dt=1.0, fit_window=None, convention="standard", max
                      float(fit.stderr / msd_factor))
 
 
+@dataclass(frozen=True)
+class ErgodicityResult:
+    """The time-averaged MSD of single trajectories against the ensemble MSD from release.
+
+    Attributes
+    ----------
+    time_averaged : MsdResult
+        MSD over every time origin of each trajectory, then averaged over trajectories.
+    lag : ndarray (s)
+    ensemble : ndarray (m²)
+        MSD from the release only, <(x(τ) - x(0))²> over the trajectories alive at τ.
+    ensemble_stderr : ndarray (m²)
+    ensemble_diffusion, ensemble_diffusion_stderr : float
+        D from the ensemble MSD's slope over the same fit window (m²/s), and its bootstrap
+        standard error.
+    ratio, ratio_stderr : float
+        D (time-averaged) / D (ensemble): 1 for an ergodic process.
+    """
+
+    time_averaged: MsdResult
+    lag: np.ndarray
+    ensemble: np.ndarray
+    ensemble_stderr: np.ndarray
+    ensemble_diffusion: float
+    ensemble_diffusion_stderr: float
+    ratio: float
+    ratio_stderr: float
+
+
+def ergodicity(positions, dt=1.0, fit_window=None, convention="standard", seed=0):
+    """The ergodicity test: D from time-origin-averaged MSDs against D from the ensemble MSD
+    from release, fitted over the same lag window.
+
+    Parameters
+    ----------
+    positions : ndarray (n_traj, n_samples)
+        x of each trajectory at a fixed interval (m); NaN pads ended trajectories.
+    dt, fit_window, convention, seed
+        As for :func:`msd_diffusion`.
+
+    Returns
+    -------
+    ErgodicityResult
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(2)
+    >>> walks = np.cumsum(rng.normal(0, 1.0, (300, 300)), axis=1)
+    >>> r = ergodicity(walks)
+    >>> bool(abs(r.ratio - 1) < 3 * r.ratio_stderr)
+    True
+    """
+    time_averaged = msd_diffusion(positions, dt, fit_window, convention, seed=seed)
+    values, _ = as_padded(positions)
+    values = values[:, : len(time_averaged.lag)]
+    squared = (values - values[:, :1]) ** 2
+    alive = np.sum(np.isfinite(squared), axis=0)
+    ensemble = np.full(squared.shape[1], np.nan)
+    ensemble_stderr = np.full(squared.shape[1], np.nan)
+    some = alive > 1  # lags that one trajectory alone reaches have no spread to report
+    ensemble[some] = np.nanmean(squared[:, some], axis=0)
+    ensemble_stderr[some] = np.nanstd(squared[:, some], axis=0, ddof=1) / np.sqrt(alive[some])
+    lag = time_averaged.lag
+    window = (lag >= time_averaged.fit_window[0]) & (lag <= time_averaged.fit_window[1]) & (alive > 1)
+    if window.sum() < 2:
+        raise ValueError("the ensemble MSD has fewer than two lags in the fit window")
+    msd_factor, _ = _factors(convention)
+    slope = np.polyfit(lag[window], ensemble[window], 1)[0]
+    slopes, ratios = [], []
+    in_window = squared[:, window]
+    for rows in _bootstrap_rows(len(squared), seed):
+        with np.errstate(invalid="ignore"):
+            sample = np.nanmean(in_window[rows], axis=0)
+        ok = np.isfinite(sample)
+        if ok.sum() >= 2:
+            slopes.append(np.polyfit(lag[window][ok], sample[ok], 1)[0])
+    d_ensemble = slope / msd_factor
+    d_ensemble_stderr = float(np.std(slopes, ddof=1) / msd_factor)
+    ratio = time_averaged.diffusion / d_ensemble
+    ratio_stderr = abs(ratio) * np.hypot(time_averaged.diffusion_stderr / time_averaged.diffusion,
+                                         d_ensemble_stderr / d_ensemble)
+    return ErgodicityResult(time_averaged, lag, ensemble, ensemble_stderr, float(d_ensemble), d_ensemble_stderr,
+                            float(ratio), float(ratio_stderr))
+
+
 def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=None, seed=0):
     """Velocity autocorrelation, D by the Green-Kubo integral and the correlation time.
 

@@ -111,7 +111,7 @@ def _analyze_map(ds, fit_window, convention, residence_time, bin_width):
     }
     curves = {}
     if len(displacement) > 1:
-        summary["D_variance_m2_row"] = variance_diffusion(displacement, rows)[0]
+        summary["D_variance_m2_row"], summary["D_variance_stderr_m2_row"] = variance_diffusion(displacement, rows)
     _exit_spread(summary, skipped, curves, displacement, height, bin_width, ds)
     radial = _attempt(skipped, "radial", radial_dispersion, displacement, residence_time)
     if radial is not None:
