@@ -36,16 +36,16 @@ def _source(args):
     return args.config or args.preset
 
 
-def _sweep_values(text):
+def _sweep_values(text, key="--sweep"):
     parts = text.split(":")
     if len(parts) != 3:
-        raise ConfigError("--sweep", text, "write START:STOP:STEP with units, e.g. 0.1in:0.9in:0.1in")
-    start, stop, step = (to_si("--sweep", part, "length") for part in parts)
+        raise ConfigError(key, text, "write START:STOP:STEP with units, e.g. 0.1in:0.9in:0.1in")
+    start, stop, step = (to_si(key, part, "length") for part in parts)
     if step <= 0 or stop < start or start <= 0:
-        raise ConfigError("--sweep", text, "need 0 < START <= STOP and STEP > 0")
+        raise ConfigError(key, text, "need 0 < START <= STOP and STEP > 0")
     count = int(np.floor((stop - start) / step + 1e-9)) + 1
     if count > 1000:
-        raise ConfigError("--sweep", text, f"{count} values; at most 1000")
+        raise ConfigError(key, text, f"{count} values; at most 1000")
     return start + step * np.arange(count)
 
 
@@ -391,6 +391,52 @@ def cmd_report(args):
     return 0
 
 
+def cmd_calibrate_map(args):
+    from . import report
+    from .config import config_from_toml
+    from .studies.map_calibration import calibrate_map, target_from_summary
+
+    given = [flag for flag, value in (("--target", args.target), ("--slope", args.slope), ("--sigma", args.sigma))
+             if value]
+    if len(given) != 1:
+        raise ConfigError("--target", None, "give one of --target RUN_DIR, --slope AREA or --sigma LENGTH")
+    if args.target:
+        if args.config or args.preset:
+            raise ConfigError("--target", args.target, "the map runs on the target run's own board; "
+                              "give no config with it")
+        folder = Path(args.target)
+        ds = _open_run(folder)
+        config = config_from_toml(ds.attrs["config_toml"], name=folder.name)
+        from .io import read_summary
+
+        quantity = args.quantity
+        target, target_error = target_from_summary(read_summary(folder / "summary.json"), quantity)
+        source = f"{quantity} of the run in {folder}"
+    else:
+        config = load_config(_source(args))
+        quantity = "slope" if args.slope else "sigma"
+        text = args.slope or args.sigma
+        target = _positive_option(given[0], text, "area" if args.slope else "length")
+        target_error = 0.0
+        source = f"{given[0]} {text}"
+    c_values = _sweep_values(args.range, "--range")
+    if args.drops < 8:
+        raise ConfigError("--drops", args.drops, "at least 8 drops per c are needed")
+    with locked_folder(args.out or f"out/calibrate-map-{config.name}", "map-calibration") as out:
+        started = time.perf_counter()
+        sweep, result = calibrate_map(config.board, config.release, c_values, target, target_error, quantity,
+                                      args.drops, args.seed)
+        report.write_map_calibration(sweep, result, out, time.perf_counter() - started, source)
+    for warning in result["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
+    if result["chosen"] is not None:
+        print(f"c = {result['c_m'] / 0.0254:.4g} in (95 % interval {result['c_low95_m'] / 0.0254:.4g} to "
+              f"{result['c_high95_m'] / 0.0254:.4g} in; {result['reason']}); wrote {out}")
+    else:
+        print(f"no matching c; closest c = {result['c_m'] / 0.0254:.4g} in; wrote {out}")
+    return 0
+
+
 def _settings(pairs):
     """``--set KEY=VALUE`` pairs as overrides; VALUE is read as TOML (a number, or a string)."""
     import tomllib
@@ -619,6 +665,24 @@ def build_parser():
     p.add_argument("--out", default="report.html", help="the HTML file to write (default report.html)")
     p.add_argument("--title", default="galton report", help="the report's title")
     p.set_defaults(func=cmd_report)
+
+    p = calibrations.add_parser("map", help="the map's c that reproduces a DEM run's (or a given) slope or σ",
+                                description="Scan the map's kick amplitude c over --range on the target's board "
+                                "and report every window of c where the map's radial slope (or exit σ) matches the "
+                                "target within the 95 %% interval of their combined statistical errors, the one "
+                                "chosen (the most diffusive) and why, with a warning when several match. Writes "
+                                "map_calibration.json, map_calibration.nc and map_calibration.png into --out.")
+    _add_source(p)
+    p.add_argument("--target", metavar="RUN_DIR", help="a finished DEM (or map) run: its board and its slope or σ")
+    p.add_argument("--slope", metavar="AREA", help="a radial slope to match, e.g. 30cm^2 (on CONFIG's board)")
+    p.add_argument("--sigma", metavar="LENGTH", help="an exit σ to match, e.g. 4.1cm (on CONFIG's board)")
+    p.add_argument("--quantity", choices=("slope", "sigma"), default="slope", help="with --target: what to match")
+    p.add_argument("--range", default="0.02in:0.9in:0.005in", metavar="START:STOP:STEP",
+                   help="the c values scanned (default 0.02in:0.9in:0.005in)")
+    p.add_argument("--drops", type=int, default=2000, help="map drops per c (default 2000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="output folder (default out/calibrate-map-NAME)")
+    p.set_defaults(func=cmd_calibrate_map)
 
     p = commands.add_parser("preset", help="print a built-in preset's TOML, or copy it to edit",
                             description="Print a preset's TOML file, or write it with --copy FILE.")

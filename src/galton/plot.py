@@ -302,3 +302,39 @@ def plot_ergodicity(result, ax=None):
     ax.set_title(f"Ergodicity: D ratio (time / ensemble) = {result.ratio:.3f} ± {result.ratio_stderr:.3f}", fontsize=9)
     ax.legend(fontsize=8)
     return ax
+
+
+def plot_map_calibration(sweep, result, axes=None):
+    """The map's quantity against c with its 95 % band and the target's (top), and the
+    mismatch z in combined standard errors (bottom); matching windows shaded, the chosen c
+    marked."""
+    axes = axes or new_axes_column(2)
+    top, bottom = axes
+    quantity = result["quantity"]
+    name, scale, unit = ("radial_slope", CM**2, "cm²") if quantity == "slope" else ("exit_std", CM, "cm")
+    c = sweep.c.values / 0.0254
+    value, error = sweep[name].values * scale, sweep[f"{name}_stderr"].values * scale
+    top.plot(c, value, "-", lw=1, label="map")
+    top.fill_between(c, value - 1.96 * error, value + 1.96 * error, alpha=0.25)
+    target, target_error = result["target"] * scale, result["target_stderr"] * scale
+    top.axhspan(target - 1.96 * target_error, target + 1.96 * target_error, color="tab:green", alpha=0.2)
+    top.axhline(target, color="tab:green", lw=1, label="target")
+    bottom.plot(c, sweep.z.values, "-", lw=1, color="tab:purple")
+    half_step = 0.5 * float(np.median(np.diff(c))) if len(c) > 1 else 0.0
+    for ax in (top, bottom):
+        for k, window in enumerate(result["windows"]):
+            ax.axvspan(window["c_low_m"] / 0.0254 - half_step, window["c_high_m"] / 0.0254 + half_step, color="gold",
+                       alpha=0.5 if k == result["chosen"] else 0.2, label="matching c" if ax is top and k == 0 else None)
+        if result["chosen"] is not None:
+            ax.axvline(result["c_m"] / 0.0254, color="tab:red", ls="--",
+                       label=f"chosen c = {result['c_m'] / 0.0254:.4g} in" if ax is top else None)
+    bottom.axhspan(-1.96, 1.96, color="0.85")
+    bottom.set_ylim(-10, 10)
+    label = "radial slope" if quantity == "slope" else "exit σ"
+    top.set_yscale("log")
+    top.set_ylabel(f"{label} ({unit})")
+    top.set_title(f"Map calibration: c matching the target's {label} ({len(result['windows'])} window(s))", fontsize=9)
+    top.legend(fontsize=8)
+    bottom.set_ylabel("(map - target) / error")
+    bottom.set_xlabel("c (in)")
+    return axes

@@ -217,3 +217,11 @@ def write_convergence(study, ergodicity, out, run_folder):
     io.save_netcdf(study, out / "convergence.nc")
     plot.save(plot.plot_convergence(study)[0], out / "convergence.png")
     return summary
+
+
+def write_map_calibration(sweep, result, out, wall_time, source):
+    """A map calibration's map_calibration.json, map_calibration.nc and map_calibration.png."""
+    out = Path(out)
+    io.write_summary({**result, "target_source": source, "wall_time_s": wall_time}, out / "map_calibration.json")
+    io.save_netcdf(sweep, out / "map_calibration.nc")
+    plot.save(plot.plot_map_calibration(sweep, result)[0], out / "map_calibration.png")

@@ -10,6 +10,9 @@ from scipy import stats
 
 #: Points of the radial curve used in its fit: those with N / N0 at most this.
 RADIAL_FIT_FRACTION = 0.95
+#: Bootstrap resamples of the radial slope's standard error, and most drops per resample.
+RADIAL_BOOTSTRAP = 100
+RADIAL_BOOTSTRAP_SIZE = 20_000
 
 
 @dataclass(frozen=True)
@@ -25,7 +28,8 @@ class RadialResult:
     fit_mask : ndarray of bool, shape (n,)
         Points used in the fit (N / N0 ≤ 0.95: the last few carry a divergent logarithm).
     slope, slope_stderr, intercept : float
-        r² ≈ slope ln(N0/(N0-N)) + intercept (m², m², m²); slope = 4 D t.
+        r² ≈ slope ln(N0/(N0-N)) + intercept (m², m², m²); slope = 4 D t; the slope's
+        standard error is a bootstrap over drops.
     diffusion : float or None
         slope / (4 t) (m²/s) when a residence time t was given, else None.
     """
@@ -72,18 +76,35 @@ def radial_dispersion(displacement, residence_time=None):
     """
     displacement = np.asarray(displacement, dtype=float)
     radius = np.abs(displacement) if displacement.ndim == 1 else np.hypot(*displacement.T)
-    radius = np.sort(radius[np.isfinite(radius)])
+    radius = radius[np.isfinite(radius)]
     n0 = len(radius)
     if n0 < 3:
         raise ValueError("the radial method needs at least 3 drops")
+    r_squared, log_ratio, fit_mask, fit = _radial_fit(radius)
+    diffusion = None if residence_time is None else float(fit.slope / (4.0 * residence_time))
+    return RadialResult(r_squared, log_ratio, fit_mask, float(fit.slope), _slope_stderr(radius),
+                        float(fit.intercept), diffusion)
+
+
+def _radial_fit(radius):
+    radius = np.sort(radius)
+    n0 = len(radius)
     # N(r_k) counts drops strictly inside r_k: with sorted radii and no ties, k of them.
     inside = np.searchsorted(radius, radius, side="left")
     log_ratio = np.log(n0 / (n0 - inside))
     fit_mask = inside / n0 <= RADIAL_FIT_FRACTION
-    fit = stats.linregress(log_ratio[fit_mask], radius[fit_mask] ** 2)
-    diffusion = None if residence_time is None else float(fit.slope / (4.0 * residence_time))
-    return RadialResult(radius**2, log_ratio, fit_mask, float(fit.slope), float(fit.stderr), float(fit.intercept),
-                        diffusion)
+    return radius**2, log_ratio, fit_mask, stats.linregress(log_ratio[fit_mask], radius[fit_mask] ** 2)
+
+
+def _slope_stderr(radius, resamples=RADIAL_BOOTSTRAP, largest=RADIAL_BOOTSTRAP_SIZE, seed=0):
+    """Bootstrap standard error of the radial slope over drops. (The fit's own error is far
+    too small: the sorted points are strongly correlated.) Ensembles over ``largest`` drops
+    are resampled ``largest`` at a time and the error scaled by sqrt(largest / n), as for
+    any statistic whose error falls as 1/sqrt(n)."""
+    rng = np.random.default_rng(seed)
+    size = min(len(radius), largest)
+    slopes = [_radial_fit(rng.choice(radius, size))[3].slope for _ in range(resamples)]
+    return float(np.std(slopes, ddof=1) * np.sqrt(size / len(radius)))
 
 
 def variance_diffusion(displacement, residence_time):

@@ -1,0 +1,106 @@
+"""The studies of the results chapter: height, convergence and ergodicity, map calibration."""
+
+import json
+
+import numpy as np
+import pytest
+
+from galton import load_config
+from galton.analysis import ergodicity
+from galton.cli import main
+from galton.studies.convergence import bootstrap_band, subset_sizes
+from galton.studies.height import height_study, parse_heights
+from galton.studies.map_calibration import calibrate_map, matching_windows
+
+SMALL = {"board.rows": 20}
+
+
+@pytest.mark.parametrize("c, diffusive", [("0.3 in", True), ("0.05 in", False), ("0.165 in", False)])
+def test_height_study_flat_for_diffusive_c_flagged_for_trapped_or_drifting(c, diffusive):
+    study = height_study("njit-90", "map", [1, 2, 3, 4], 2000, 0, {**SMALL, "map.c": c})
+    assert bool(study.attrs["diffusive"]) is diffusive
+    assert list(study.rows.values) == [20, 40, 60, 80]
+    assert np.allclose(study.width.values, study.width.values[0] * np.sqrt([1, 2, 3, 4]))
+    inside = (study.sigma2_per_height_low <= study.sigma2_per_height) & (study.sigma2_per_height <= study.sigma2_per_height_high)
+    assert bool(inside.all())
+
+
+def test_height_study_command_on_the_dem_reports_walls_and_resumes(tmp_path):
+    out = tmp_path / "height"
+    argv = ["study", "height", "--preset", "njit-90", "--model", "dem", "--heights", "1,2", "--drops", "10",
+            "--set", "board.rows=6", "--set", 'board.width="5 cm"', "--out", str(out), "--no-progress"]
+    assert main(argv) == 0
+    summary = json.loads((out / "height.json").read_text())
+    assert [h["rows"] for h in summary["heights"]] == [6, 12]
+    assert all("drops_touching_walls" in h for h in summary["heights"]) and (out / "height.png").exists()
+    (out / "height_1.json").write_text((out / "height_1.json").read_text().replace('"multiple": 1', '"multiple": 1 '))
+    stamp = (out / "height_2.json").stat().st_mtime_ns
+    assert main(argv) == 0  # the finished heights are reused, not run again
+    assert (out / "height_2.json").stat().st_mtime_ns == stamp
+
+
+@pytest.mark.parametrize("text", ["1", "0:3", "a:b", "1,1"])
+def test_height_list_is_checked(text):
+    with pytest.raises(Exception, match="--heights"):
+        parse_heights(text)
+
+
+def test_convergence_bands_shrink_as_one_over_sqrt_n():
+    rng = np.random.default_rng(4)
+    walks = rng.normal(0, 1.0, (4000, 100)).sum(axis=1)  # exits of a 100-step random walk
+    sizes = subset_sizes(len(walks))
+    assert sizes == [10, 20, 50, 100, 200, 500, 1000, 2000, 4000]
+    low, high = bootstrap_band(walks, lambda x, axis=-1: np.std(x, ddof=1, axis=axis), sizes)
+    width = (high - low) * np.sqrt(sizes)
+    assert np.all(np.abs(width[3:] / width[-1] - 1) < 0.25)  # width · sqrt(N) constant
+
+
+def test_ergodicity_ratio_is_one_for_a_stationary_process_and_not_for_an_ageing_one():
+    rng = np.random.default_rng(5)
+    walks = np.cumsum(rng.normal(0, 1.0, (300, 400)), axis=1)
+    stationary = ergodicity(walks)
+    assert abs(stationary.ratio - 1) < 3 * stationary.ratio_stderr
+    # steps that grow with time: the ensemble MSD from release curves, time averages do not see it
+    ageing = ergodicity(np.cumsum(rng.normal(0, 1.0, (300, 400)) * np.arange(1, 401), axis=1))
+    assert abs(ageing.ratio - 1) > 3 * ageing.ratio_stderr
+
+
+def test_convergence_command_on_a_dem_run(tmp_path):
+    run, out = tmp_path / "run", tmp_path / "convergence"
+    config = tmp_path / "small.toml"
+    config.write_text('[board]\nrows = 8\nwidth = "8 cm"\n')
+    assert main(["run", str(config), "--drops", "24", "--out", str(run), "--no-progress"]) == 0
+    assert main(["study", "convergence", str(run), "--out", str(out)]) == 0
+    summary = json.loads((out / "convergence.json").read_text())
+    assert [s["drops"] for s in summary["subsets"]] == [10, 20, 24]
+    assert {"exit_std", "residence_time", "D_msd", "D_vacf", "D_variance"} <= set(summary["subsets"][0])
+    assert "ergodicity_ratio" in summary and (out / "ergodicity.png").exists() and (out / "convergence.png").exists()
+
+
+def test_matching_windows_finds_each_run_of_matches():
+    z = np.array([-5, -1, 0.5, 3, 6, 1.5, 4, 8, -3, -6])  # within 1.96: 1, 2, 5; crosses between 7 and 8
+    assert matching_windows(np.arange(len(z)), z) == [(1, 2), (5, 5), (7, 8)]
+
+
+def test_map_calibration_recovers_a_planted_c_within_its_interval():
+    from galton.map_model import MapParams, run_map
+
+    config = load_config("njit-90", SMALL)
+    planted = 0.3 * 0.0254
+    target_run = run_map(config.board, config.release, MapParams(planted, 4000, seed=11))  # another seed
+    exits = (target_run.exit_x - target_run.release_x).values
+    sigma, error = exits.std(ddof=1), exits.std(ddof=1) / np.sqrt(2 * (len(exits) - 1))
+    c_values = np.arange(0.26, 0.335, 0.01) * 0.0254
+    _, result = calibrate_map(config.board, config.release, c_values, sigma, error, "sigma", 4000)
+    assert result["chosen"] is not None and len(result["windows"]) == 1
+    assert result["c_low95_m"] <= planted <= result["c_high95_m"]
+    assert abs(result["c_m"] - planted) < 0.02 * 0.0254
+
+
+def test_map_calibration_reports_two_windows_where_two_exist(tmp_path):
+    out = tmp_path / "calibration"
+    assert main(["calibrate", "map", "--preset", "njit-90", "--slope", "3 cm^2", "--range", "0.02in:0.9in:0.01in",
+                 "--drops", "500", "--out", str(out)]) == 0
+    result = json.loads((out / "map_calibration.json").read_text())
+    assert len(result["windows"]) >= 2 and result["warnings"] and result["reason"]
+    assert (out / "map_calibration.png").exists()
