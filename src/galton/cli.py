@@ -334,6 +334,30 @@ def cmd_study_convergence(args):
     return 0
 
 
+def cmd_study_reference(args):
+    from .studies.reference import run_reference
+
+    overrides = _settings(args.set)
+    for preset in ("njit-90", "njit-70"):
+        load_config(preset, overrides)  # checked before anything is made
+    for flag, value in (("--drops", args.drops), ("--map-drops", args.map_drops)):
+        if value < 10:
+            raise ConfigError(flag, value, "at least 10 drops are needed for every part")
+    out = Path(args.out)
+    with locked_folder(out, "reference"):
+        started = time.perf_counter()
+        outcome = run_reference(out, main, args.drops, args.map_drops, args.seed, overrides,
+                                say=lambda line: print(line, flush=True))
+    if "failed" in outcome:
+        print(f"galton: error: the part {outcome['failed']['part']} failed; fix it and run the same command "
+              "again: the finished parts are reused", file=sys.stderr)
+        return 2
+    reused = sum(1 for entry in outcome.values() if entry["reused"])
+    print(f"reference study: {len(outcome)} parts ({reused} reused) in {time.perf_counter() - started:.0f} s; "
+          f"open {out / 'report' / 'report.html'}")
+    return 0
+
+
 def cmd_calibrate_dem(args):
     from . import report
     from .measured import load_measured
@@ -623,6 +647,21 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstraps")
     p.add_argument("--out", help="output folder (default out/convergence-RUN)")
     p.set_defaults(func=cmd_study_convergence)
+
+    p = studies.add_parser("reference", help="the whole reference study, ending in an HTML report",
+                           description="Run the reference study: both DEM presets (njit-90, njit-70), the map c "
+                           "sweep, the height study (map at 1h-6h, DEM at 1h and 2h), the convergence and "
+                           "ergodicity study of each DEM run, the map's c calibrated to each DEM run with a map run "
+                           "at that c, the comparison table and the report, each part in its own folder under "
+                           "--out. Run again, it reuses every finished part whose command and config are "
+                           "unchanged, and redoes the others.")
+    p.add_argument("--out", default="out/reference", help="study folder (default out/reference)")
+    p.add_argument("--drops", type=int, default=1500, help="drops per DEM ensemble (default 1500)")
+    p.add_argument("--map-drops", type=int, default=10000, help="drops per map ensemble (default 10000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every part")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a config override for both presets, "
+                   "e.g. board.rows=30 (repeat)")
+    p.set_defaults(func=cmd_study_reference)
 
     calibrate = commands.add_parser("calibrate", help="fit model parameters to measurements",
                                     description="Fit model parameters to measured values.")

@@ -1,0 +1,156 @@
+"""The whole reference study (SPEC §5) as one resumable plan of galton commands.
+
+Each part is one command writing one folder; a part is reused when its folder holds its
+finished product and the part's signature (its command, its config and the signatures of
+the parts it reads) is the one recorded; otherwise it is redone from scratch.
+"""
+
+import json
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..config import load_config
+from ..io import settings_to_toml, write_text_atomic
+
+#: The two DEM boards of the reference study.
+PRESETS = ("njit-90", "njit-70")
+
+
+@dataclass(frozen=True)
+class Part:
+    """One command of the study: its folder (under the study folder), the file that shows it
+    finished, the parts it reads, and a function (study folder -> argv) that builds it."""
+
+    name: str
+    product: str
+    depends: tuple
+    argv: object  # callable: Path -> list of str
+    title: str
+
+
+def reference_parts(drops, map_drops, seed):
+    """The parts, in the order they run."""
+    parts = []
+    for preset in PRESETS:
+        config = lambda d, p=preset: str(d / "configs" / f"{p}.toml")  # noqa: E731
+        parts.append(Part(f"dem-{preset}", "summary.json", (), lambda d, p=preset, c=config: [
+            "run", c(d), "--drops", str(drops), "--seed", str(seed), "--out", str(d / f"dem-{p}"), "--resume"],
+            f"DEM, {preset}, {drops} drops"))
+    base = lambda d: str(d / "configs" / "njit-90.toml")  # noqa: E731
+    parts.append(Part("map-sweep", "sweep.png", (), lambda d: [
+        "map", base(d), "--sweep", "0.015in:0.9in:0.015in", "--drops", str(min(map_drops, 2000)),
+        "--seed", str(seed), "--out", str(d / "map-sweep")], "map c sweep, njit-90 board"))
+    parts.append(Part("height-map", "height.json", (), lambda d: [
+        "study", "height", base(d), "--model", "map", "--heights", "1:6", "--drops", str(map_drops),
+        "--seed", str(seed), "--out", str(d / "height-map"), "--no-progress"], "height study, map, 1h-6h"))
+    parts.append(Part("height-dem", "height.json", (), lambda d: [
+        "study", "height", base(d), "--model", "dem", "--heights", "1,2", "--drops", str(drops),
+        "--seed", str(seed), "--out", str(d / "height-dem"), "--no-progress"], "height study, DEM, 1h and 2h"))
+    for preset in PRESETS:
+        parts.append(Part(f"convergence-{preset}", "convergence.json", (f"dem-{preset}",), lambda d, p=preset: [
+            "study", "convergence", str(d / f"dem-{p}"), "--seed", str(seed), "--out", str(d / f"convergence-{p}")],
+            f"convergence and ergodicity, {preset}"))
+        parts.append(Part(f"calibrate-map-{preset}", "map_calibration.json", (f"dem-{preset}",),
+                          lambda d, p=preset: ["calibrate", "map", "--target", str(d / f"dem-{p}"), "--drops",
+                                               str(min(map_drops, 2000)), "--seed", str(seed),
+                                               "--out", str(d / f"calibrate-map-{p}")],
+                          f"map c calibrated to the DEM's radial slope, {preset}"))
+        parts.append(Part(f"map-{preset}", "summary.json", (f"dem-{preset}", f"calibrate-map-{preset}"),
+                          lambda d, p=preset: _calibrated_map(d, p, map_drops, seed),
+                          f"map at the calibrated c, {preset} board"))
+    runs = [f"{kind}-{p}" for p in PRESETS for kind in ("dem", "map")]
+    parts.append(Part("comparison", "comparison.json", tuple(runs), lambda d: [
+        "compare", *(str(d / r) for r in runs), "--out", str(d / "comparison")], "comparison table"))
+    every = tuple(p.name for p in parts)
+    parts.append(Part("report", "report.html", every, lambda d: [
+        "report", *(str(d / name) for name in every), "--out", str(d / "report" / "report.html"),
+        "--title", "galton: the reference study"], "HTML report"))
+    return parts
+
+
+def _calibrated_map(folder, preset, map_drops, seed):
+    """A map run at the c calibrated to the DEM run, with the DEM's residence time (so that
+    its D is per second and comparable)."""
+    calibration = json.loads((folder / f"calibrate-map-{preset}" / "map_calibration.json").read_text())
+    dem = json.loads((folder / f"dem-{preset}" / "summary.json").read_text())
+    return ["map", str(folder / "configs" / f"{preset}.toml"), "--c", f"{calibration['c_m']!r} m",
+            "--drops", str(map_drops), "--seed", str(seed), "--residence-time",
+            f"{dem['residence_time_mean_s']!r} s", "--out", str(folder / f"map-{preset}")]
+
+
+def write_configs(folder, overrides=None):
+    """The two presets (with any overrides) as config files in ``folder/configs``; each
+    part runs from these files, so their text is part of its signature."""
+    (folder / "configs").mkdir(parents=True, exist_ok=True)
+    for preset in PRESETS:
+        text = settings_to_toml(load_config(preset, overrides).settings)
+        path = folder / "configs" / f"{preset}.toml"
+        if not path.exists() or path.read_text() != text:
+            write_text_atomic(path, text)
+
+
+def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, overrides=None, say=print):
+    """Run (or finish) the reference study in ``folder``.
+
+    Parameters
+    ----------
+    folder : Path
+    command : callable
+        Runs one galton command line (a list of str) and returns its exit status.
+    drops, map_drops, seed : int
+        DEM drops per ensemble, map drops per ensemble, and the seed of every part.
+    overrides : dict, optional
+        Config overrides for both presets (e.g. a smaller board for a quick look).
+    say : callable
+        Where the progress lines go.
+
+    Returns
+    -------
+    dict
+        Per part: ``reused`` (bool) and ``seconds``; the exit status of a failed part stops
+        the study (``failed``: its name and status).
+    """
+    folder = Path(folder)
+    write_configs(folder, overrides)
+    record_path = folder / "parts.json"
+    record = json.loads(record_path.read_text()) if record_path.exists() else {}
+    signatures, outcome = {}, {}
+    parts = reference_parts(drops, map_drops, seed)
+    for number, part in enumerate(parts, start=1):
+        ready = all(outcome.get(d, {}).get("done") for d in part.depends)
+        argv = part.argv(folder) if ready else None
+        signature = json.dumps({"argv": argv, "configs": _config_texts(folder, argv),
+                                "inputs": [signatures[d] for d in part.depends]})
+        signatures[part.name] = signature
+        out = folder / part.name
+        product = out / part.product if part.name != "report" else out / "report.html"
+        known = record.get(part.name, {})
+        if known.get("signature") == signature and known.get("finished") and product.exists():
+            outcome[part.name] = {"done": True, "reused": True, "seconds": 0.0}
+            say(f"[{number}/{len(parts)}] {part.title}: reused")
+            continue
+        if out.exists() and known.get("signature") != signature:  # made by another command: redone whole
+            shutil.rmtree(out)
+        # (the same command cut short runs again into its folder: a DEM run resumes, a
+        # height study keeps its finished heights)
+        record[part.name] = {"signature": signature, "finished": False}
+        write_text_atomic(record_path, json.dumps(record, indent=1))
+        say(f"[{number}/{len(parts)}] {part.title} ...")
+        started = time.perf_counter()
+        status = command(argv)
+        seconds = time.perf_counter() - started
+        if status != 0:
+            say(f"[{number}/{len(parts)}] {part.title}: failed (exit status {status})")
+            return {**outcome, "failed": {"part": part.name, "status": status}}
+        record[part.name]["finished"] = True
+        write_text_atomic(record_path, json.dumps(record, indent=1))
+        outcome[part.name] = {"done": True, "reused": False, "seconds": seconds}
+        say(f"[{number}/{len(parts)}] {part.title}: done in {seconds:.1f} s")
+    return outcome
+
+
+def _config_texts(folder, argv):
+    """The text of every config file a command line names (so an edit redoes its parts)."""
+    return {a: Path(a).read_text() for a in argv or [] if a.endswith(".toml") and Path(a).is_file()}
