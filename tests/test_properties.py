@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from galton import load_config
@@ -21,6 +21,8 @@ KEYS = st.sampled_from([f"{section}.{key}" for section, keys in SCHEMA.items() f
 
 @settings(max_examples=300, deadline=None)
 @given(st.dictionaries(KEYS, VALUES, min_size=1, max_size=3))
+@example({"cover_plate.restitution": 3.650809563563956e-306})  # e² underflowed: K1 / e² divided by zero
+@example({"dem.max_overlap": 3.650809563563956e-306})  # the stiffness overflowed
 def test_any_config_builds_or_is_refused_with_its_key(overrides):
     try:
         config = load_config("njit-90", overrides)

@@ -112,6 +112,19 @@ def _bootstrap_rows(n, seed=0, samples=BOOTSTRAP_SAMPLES):
     return rng.integers(0, n, size=(samples, n))
 
 
+def _bootstrap_slopes(per_trajectory, lag, seed):
+    """Slopes of the trajectory-averaged curve against ``lag`` over bootstrap resamples of
+    the trajectories (rows of ``per_trajectory``; NaN where a trajectory has ended)."""
+    slopes = []
+    for rows in _bootstrap_rows(len(per_trajectory), seed):
+        with np.errstate(invalid="ignore"):
+            sample = np.nanmean(per_trajectory[rows], axis=0)
+        ok = np.isfinite(sample)
+        if ok.sum() >= 2:
+            slopes.append(np.polyfit(lag[ok], sample[ok], 1)[0])
+    return slopes
+
+
 def msd_diffusion(positions, dt=1.0, fit_window=None, convention="standard", max_lag=None, seed=0):
     """Mean square displacement of x and D from its long-lag slope.
 
@@ -155,14 +168,7 @@ def msd_diffusion(positions, dt=1.0, fit_window=None, convention="standard", max
     if in_window.sum() < 2:
         raise ValueError(f"the MSD fit window {fit_window} holds fewer than two lags")
     fit = stats.linregress(lag[in_window], mean[in_window])
-    window_per = per[:, in_window]
-    slopes = []
-    for rows in _bootstrap_rows(len(per), seed):
-        with np.errstate(invalid="ignore"):
-            sample = np.nanmean(window_per[rows], axis=0)
-        ok = np.isfinite(sample)
-        if ok.sum() >= 2:
-            slopes.append(np.polyfit(lag[in_window][ok], sample[ok], 1)[0])
+    slopes = _bootstrap_slopes(per[:, in_window], lag[in_window], seed)
     return MsdResult(lag, mean, stderr, count, fit_window, float(fit.slope), float(fit.intercept),
                      float(fit.slope / msd_factor), float(np.std(slopes, ddof=1) / msd_factor),
                      float(fit.stderr / msd_factor))
@@ -236,14 +242,7 @@ def ergodicity(positions, dt=1.0, fit_window=None, convention="standard", seed=0
         raise ValueError("the ensemble MSD has fewer than two lags in the fit window")
     msd_factor, _ = _factors(convention)
     slope = np.polyfit(lag[window], ensemble[window], 1)[0]
-    slopes, ratios = [], []
-    in_window = squared[:, window]
-    for rows in _bootstrap_rows(len(squared), seed):
-        with np.errstate(invalid="ignore"):
-            sample = np.nanmean(in_window[rows], axis=0)
-        ok = np.isfinite(sample)
-        if ok.sum() >= 2:
-            slopes.append(np.polyfit(lag[window][ok], sample[ok], 1)[0])
+    slopes = _bootstrap_slopes(squared[:, window], lag[window], seed)
     d_ensemble = slope / msd_factor
     d_ensemble_stderr = float(np.std(slopes, ddof=1) / msd_factor)
     ratio = time_averaged.diffusion / d_ensemble

@@ -11,6 +11,8 @@ from ..errors import ConfigError
 MIN_STEPS_PER_COLLISION = 10
 #: Most time steps one drop may take (the default takes at most 1.2e7 over 30 s).
 MAX_STEPS_PER_DROP = 1e10
+#: Fewest time steps the unloading phase of a collision may take (it lasts e (π/2) sqrt(m/K1)).
+MIN_UNLOADING_STEPS = 2
 
 
 #: The surfaces a sphere can touch, each with its own material; the kernel's surface table
@@ -178,7 +180,11 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
         if not 0 < max_overlap < 0.5:
             raise ConfigError("dem.max_overlap", max_overlap, "must be a fraction of the diameter in (0, 0.5)")
         _positive("dem.overlap_reference_speed", overlap_reference_speed, "m/s")
-        stiffness = mass * (overlap_reference_speed / (max_overlap * particle_diameter)) ** 2
+        try:
+            stiffness = mass * (overlap_reference_speed / (max_overlap * particle_diameter)) ** 2
+        except OverflowError:
+            raise ConfigError("dem.max_overlap", max_overlap, "so small that the stiffness it asks for overflows") \
+                from None
     _positive("dem.stiffness", stiffness, "N/m")
     t_c = collision_time(mass, stiffness)
     if time_step is None:
@@ -191,6 +197,15 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
         raise ConfigError("dem.time_step", f"{time_step:.3g} s",
                           f"too large for the stiffness: the collision time is {t_c:.3g} s, "
                           f"so dt must be <= {t_c / MIN_STEPS_PER_COLLISION:.3g} s")
+    for name, material in surfaces.items():
+        # The latching spring unloads with K2 = K1 / e²: a quarter period of e (π/2) sqrt(m/K1),
+        # which the step must resolve too.
+        unloading = material.restitution * 0.5 * np.pi * np.sqrt(mass / stiffness)
+        if unloading < MIN_UNLOADING_STEPS * time_step:
+            raise ConfigError(f"{name}.restitution", material.restitution,
+                              f"the unloading half of a collision lasts {unloading:.3g} s, under "
+                              f"{MIN_UNLOADING_STEPS} time steps of {time_step:.3g} s: a larger restitution or a "
+                              "smaller dem.time_step")
     if time_limit / time_step > MAX_STEPS_PER_DROP:
         raise ConfigError("dem.time_step", f"{time_step:.3g} s",
                           f"{time_limit / time_step:.3g} steps per drop over the {time_limit:g} s time limit; "
