@@ -163,3 +163,17 @@ def test_free_fall_bounds():
     speed, time = free_fall_bounds(0.4, 9.8)
     assert speed == pytest.approx(np.sqrt(2 * 9.8 * 0.4)) and time == pytest.approx(np.sqrt(2 * 0.4 / 9.8))
     assert free_fall_bounds(0.4, 9.8, "reference")[1] == pytest.approx(np.sqrt(0.4 / (2 * 9.8)))
+
+
+@pytest.mark.parametrize("n", [12, 200, 5000])
+def test_binned_density_estimate_matches_scipys_kde(n):
+    from scipy import stats
+
+    from galton.analysis.distribution import density_estimate
+
+    rng = np.random.default_rng(n)
+    x = np.concatenate([rng.normal(-1, 0.3, n // 2), rng.normal(1.5, 0.6, n - n // 2)])
+    grid, density, bandwidth = density_estimate(x)
+    reference = stats.gaussian_kde(x)
+    assert bandwidth == pytest.approx(reference.factor * np.std(x, ddof=1))
+    assert np.max(np.abs(density - reference(grid))) < 0.01 * density.max()

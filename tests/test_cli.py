@@ -352,3 +352,17 @@ def test_two_runs_into_one_folder_at_once_one_is_refused_the_other_intact(tmp_pa
     assert int(ds.attrs["seed"]) == winner and bool(ds.completed.all())
     alone = run_dem(load_config(config), drops=40, seed=winner, batch_size=5, histories=False)
     assert (ds.exit_x.values == alone.exit_x.values).all()  # nothing of the other seed mixed in
+
+
+def test_map_tables_are_written_on_request_only_for_large_ensembles(tmp_path, monkeypatch):
+    from galton import report
+
+    monkeypatch.setattr(report, "MAX_TABLE_ROWS", 100)
+    config = tmp_path / "small.toml"
+    config.write_text('[board]\nrows = 10\n')
+    for tables, written in (("auto", False), ("yes", True)):
+        out = tmp_path / tables
+        assert main(["map", str(config), "--drops", "200", "--tables", tables, "--out", str(out)]) == 0
+        assert (out / "exits.csv").exists() is written
+    summary = json.loads((tmp_path / "auto" / "summary.json").read_text())
+    assert "ensemble.zarr holds the same numbers" in summary["exits_csv"]

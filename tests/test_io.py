@@ -33,3 +33,26 @@ def test_dem_histories_read_back_nan_after_each_end(tmp_path):
     save_ensemble(ds, tmp_path / "d.zarr")  # zeros where a Zarr fill value might stand
     back = load_ensemble(tmp_path / "d.zarr").x.values
     assert np.isnan(back[0, 2:]).all() and np.isfinite(back[0, :2]).all() and np.isfinite(back[1]).all()
+
+
+def test_settings_round_trip_through_toml():
+    import tomllib
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from galton.config import PRESETS, preset_settings
+    from galton.io import settings_to_toml
+
+    for name in PRESETS:
+        assert tomllib.loads(settings_to_toml(preset_settings(name))) == preset_settings(name)
+    values = st.one_of(st.text(), st.integers(-2**63, 2**63 - 1), st.floats(allow_nan=False, allow_infinity=False),
+                       st.booleans())
+    keys = st.text(min_size=1, max_size=8)
+
+    @settings(max_examples=100, deadline=None)
+    @given(st.dictionaries(keys, st.dictionaries(keys, values, max_size=4), max_size=3))
+    def round_trip(nested):
+        assert tomllib.loads(settings_to_toml(nested)) == nested
+
+    round_trip()

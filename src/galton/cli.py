@@ -71,10 +71,10 @@ def cmd_map(args):
     keep = {"yes": True, "no": False}.get(args.trajectories, params.drops * board.rows <= AUTO_TRAJECTORY_VALUES)
     check_map_memory(board, params, keep)
     with locked_folder(args.out or f"out/map-{config.name}", "map") as out:
-        return _map_run(config, analysis, out, keep)
+        return _map_run(config, analysis, out, keep, args.tables)
 
 
-def _map_run(config, analysis, out, keep):
+def _map_run(config, analysis, out, keep, tables="auto"):
     from . import io, report
     from .map_model import MapParams, run_map
 
@@ -86,8 +86,10 @@ def _map_run(config, analysis, out, keep):
                      "software_versions": io.software_versions(), "config_name": config.name, "wall_time_s": wall,
                      "seed": params.seed})
     io.save_ensemble(ds, out / "ensemble.zarr")
-    report.write_tables(ds, out, board)
-    summary = report.analyze_run(ds, out, board, **analysis)
+    skipped = report.write_tables(ds, out, board, tables)
+    if skipped:
+        print(f"galton: exits.csv {skipped}", file=sys.stderr)
+    summary = report.analyze_run(ds, out, board, **analysis, extra={"exits_csv": skipped} if skipped else None)
     if not keep:  # drop 0 alone, run again with its path: the same drop as in the ensemble
         sample = run_map(board, release, MapParams(params.c, 1, params.seed), trajectories=True)
         report.trajectory_figure(sample, board, out / "trajectory.png")
@@ -554,6 +556,8 @@ def build_parser():
     p.add_argument("--sweep", metavar="START:STOP:STEP", help="sweep c, e.g. 0.1in:0.9in:0.1in")
     p.add_argument("--trajectories", choices=("auto", "yes", "no"), default="auto",
                    help="keep row-by-row trajectories (auto: when drops x rows <= 2e7)")
+    p.add_argument("--tables", choices=("auto", "yes", "no"), default="auto",
+                   help="write exits.csv (auto: up to 100000 drops; ensemble.zarr always holds the numbers)")
     p.add_argument("--fit-window", metavar="START:END", help="MSD fit window in rows, e.g. 20:50")
     p.add_argument("--residence-time", metavar="TIME", help="a residence time (e.g. 6.7s) to report D in m²/s")
     p.add_argument("--bin-width", metavar="LENGTH", help="exit histogram bin width, e.g. 0.5cm")

@@ -380,11 +380,8 @@ def write_vtp(board, path, trajectories=()):
 
 
 def settings_to_toml(settings):
-    """A nested settings dict (strings, numbers, booleans) written back as TOML text."""
-    lines = []
-    for section, values in settings.items():
-        lines.append(f"[{section}]")
-        for key, value in values.items():
-            lines.append(f"{key} = {json.dumps(value)}")
-        lines.append("")
-    return "\n".join(lines)
+    """A nested settings dict (strings, numbers, booleans) written back as TOML text
+    (tomli-w; ``tomllib.loads`` gives the same dict back, tested)."""
+    import tomli_w
+
+    return tomli_w.dumps(settings)

@@ -7,6 +7,8 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 CM = 100.0  # metres -> centimetres
+#: Most points a scatter of drops draws (evenly thinned beyond).
+MAX_POINTS = 5000
 
 
 def new_axes(width=6.4, height=4.8):
@@ -115,8 +117,10 @@ def plot_vacf(vacf, ax=None):
 def plot_radial(radial, ax=None):
     """r² against ln(N0/(N0-N)) with the fitted line."""
     ax = ax or new_axes()
-    ax.plot(radial.log_ratio, radial.r_squared * CM**2, ".", ms=2, label="drops")
-    fit_x = radial.log_ratio[radial.fit_mask]
+    shown = np.unique(np.linspace(0, len(radial.log_ratio) - 1, min(len(radial.log_ratio), MAX_POINTS)).astype(int))
+    label = "drops" if len(shown) == len(radial.log_ratio) else f"drops (every {len(radial.log_ratio) // len(shown)}th)"
+    ax.plot(radial.log_ratio[shown], radial.r_squared[shown] * CM**2, ".", ms=2, label=label)
+    fit_x = radial.log_ratio[radial.fit_mask][[0, -1]]
     ax.plot(fit_x, (radial.slope * fit_x + radial.intercept) * CM**2, "-", color="tab:orange",
             label=f"slope {radial.slope * CM**2:.3g} cm²")
     ax.set_xlabel("ln(N₀ / (N₀ − N))")

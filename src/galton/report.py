@@ -105,12 +105,31 @@ def trajectory_figure(ds, board, path):
     plot.save(plot.plot_trajectory(board, x, y, label="drop 0"), path)
 
 
-def write_tables(ds, out, board):
-    """exits.csv; for the DEM also trajectory_0.csv and board.vtp (pins and the first paths)."""
+#: Ensembles of more drops write exits.csv only when asked: ensemble.zarr holds the same
+#: numbers, and a text table of millions of rows takes longer to write than the run.
+MAX_TABLE_ROWS = 100_000
+
+
+def write_tables(ds, out, board, tables="auto"):
+    """exits.csv (``tables``: "yes", "no", or "auto": up to :data:`MAX_TABLE_ROWS` drops);
+    for the DEM also trajectory_0.csv and board.vtp (pins and the first paths).
+
+    Returns
+    -------
+    str or None
+        Why exits.csv was not written, if it was not.
+    """
     out = Path(out)
-    io.write_exit_csv(ds, out / "exits.csv")
+    skipped = None
+    drops = ds.sizes["drop_id"]
+    if tables == "yes" or (tables == "auto" and drops <= MAX_TABLE_ROWS):
+        io.write_exit_csv(ds, out / "exits.csv")
+    else:
+        skipped = (f"not written for {drops} drops (more than {MAX_TABLE_ROWS}); ensemble.zarr holds the same "
+                   "numbers; --tables yes writes it") if tables == "auto" else "not asked for (--tables no)"
     if ds.attrs["model"] == "dem" and "x" in ds:
         export_drops(ds, out, board, range(min(VTP_TRAJECTORIES, ds.sizes["drop_id"])), csv_drops=[0])
+    return skipped
 
 
 def export_drops(ds, out, board, drops, csv_drops=None, vtp_name="board.vtp"):

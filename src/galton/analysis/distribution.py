@@ -31,7 +31,8 @@ class ExitDistribution:
         Kolmogorov-Smirnov against the fitted Gaussian, and Anderson-Darling (p-value
         interpolated from its tables).
     peaks : int
-        Modes of a kernel density estimate with prominence at least 10 % of its maximum.
+        Modes of a kernel density estimate (:func:`density_estimate`) with prominence at
+        least 10 % of its maximum.
     multimodal : bool
         More than one mode, or a U shape.
     u_shaped : bool
@@ -94,7 +95,8 @@ def exit_distribution(displacement, bin_width=None, bin_origin=0.0):
         if len(x) >= 20:
             k2 = stats.normaltest(x)
             normality["dagostino_pearson"] = {"statistic": float(k2.statistic), "p_value": float(k2.pvalue)}
-        ks = stats.kstest(x, "norm", args=(mean, std))
+        # the exact distribution costs seconds at a million drops; the asymptotic one is exact enough there
+        ks = stats.kstest(x, "norm", args=(mean, std), method="auto" if len(x) <= 100_000 else "asymp")
         normality["kolmogorov_smirnov"] = {"statistic": float(ks.statistic), "p_value": float(ks.pvalue)}
         normality["anderson_darling"] = _anderson_darling(x)
     peaks, u_shaped = _shape(x)
@@ -102,21 +104,42 @@ def exit_distribution(displacement, bin_width=None, bin_origin=0.0):
                             float(stats.kurtosis(x)), normality, peaks, bool(peaks > 1 or u_shaped), u_shaped)
 
 
+#: Points of the grid the density estimate is evaluated on.
+KDE_POINTS = 512
+
+
+def density_estimate(x, points=KDE_POINTS):
+    """Gaussian kernel density estimate of ``x`` on an even grid over its range, with
+    Scott's bandwidth (as ``scipy.stats.gaussian_kde``), computed from the histogram on that
+    grid by FFT convolution: O(n + grid log grid) instead of O(n x grid), the same density
+    to within the grid spacing (tested).
+
+    Returns
+    -------
+    (ndarray, ndarray, float)
+        Grid (m), density (1/m) and the bandwidth (m).
+    """
+    bandwidth = np.std(x, ddof=1) * len(x) ** -0.2
+    edges = np.linspace(x.min(), x.max(), points + 1)
+    counts, _ = np.histogram(x, edges)
+    spacing = edges[1] - edges[0]
+    half = int(np.ceil(5 * bandwidth / spacing))
+    offsets = np.arange(-half, half + 1) * spacing
+    kernel = np.exp(-0.5 * (offsets / bandwidth) ** 2) / (np.sqrt(2 * np.pi) * bandwidth * len(x))
+    density = signal.fftconvolve(counts, kernel)[half: half + points]
+    return 0.5 * (edges[1:] + edges[:-1]), np.maximum(density, 0.0), float(bandwidth)
+
+
 def _shape(x):
     """Number of prominent modes of a KDE and whether it is U-shaped."""
-    if np.ptp(x) == 0:
+    if np.ptp(x) == 0 or np.std(x) == 0:
         return 1, False
-    try:
-        kde = stats.gaussian_kde(x)
-    except (np.linalg.LinAlgError, ValueError):
-        return 1, False
-    grid = np.linspace(x.min(), x.max(), 512)
-    density = kde(grid)
+    grid, density, _ = density_estimate(x)
     padded = np.concatenate([[0.0], density, [0.0]])
     peaks, _ = signal.find_peaks(padded, prominence=0.1 * density.max())
     centre = np.median(x)
-    flank = min(density[grid <= centre].max(), density[grid >= centre].max())
-    u_shaped = kde(centre)[0] < 0.75 * flank
+    flank = min(density[grid <= centre].max(initial=0.0), density[grid >= centre].max(initial=0.0))
+    u_shaped = np.interp(centre, grid, density) < 0.75 * flank
     return max(1, len(peaks)), bool(u_shaped)
 
 

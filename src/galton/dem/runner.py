@@ -368,6 +368,17 @@ def _settings_difference(stored, current):
     return "; ".join(changed[:3]) + ("; ..." if len(changed) > 3 else "") + " (use a new --out)"
 
 
+def _settings_of(text):
+    """The settings a stored config text means (compared as values, not as text, so that a
+    run stored by another TOML writer still resumes)."""
+    import tomllib
+
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        return None
+
+
 def check_resumable(config, store, batch_size, drops=None, seed=None):
     """Refuse (ConfigError) a resume of ``store`` with another config, seed, drop count or
     batch size; returns which drops are done and sound."""
@@ -387,7 +398,7 @@ def _check_resumable(store, attrs, batch_size):
         if existing.attrs.get(key) != attrs[key]:
             raise ConfigError("--resume", str(store.parent), f"the stored run has {key} = {existing.attrs.get(key)}, "
                               f"this one {attrs[key]}; resume with the same, or use a new --out")
-    if existing.attrs.get("config_toml") != attrs["config_toml"]:
+    if _settings_of(existing.attrs.get("config_toml", "")) != _settings_of(attrs["config_toml"]):
         raise ConfigError("--resume", str(store.parent), "the stored run has another config: "
                           + _settings_difference(existing.attrs.get("config_toml", ""), attrs["config_toml"]))
     chunks = existing.completed.encoding.get("chunks") or existing.completed.encoding.get("preferred_chunks", {})
