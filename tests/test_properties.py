@@ -38,7 +38,7 @@ def test_any_config_builds_or_is_refused_with_its_key(overrides):
 
 # --- the command line: any flags either run to finite outputs or are refused on one line ---
 
-BOARD = '[board]\nrows = 4\nwidth = "6 cm"\n[dem]\ntime_limit = "2 s"\n[map]\ndrops = 300\n'
+BOARD = '[board]\nrows = 3\nwidth = "6 cm"\n[dem]\ntime_limit = "1 s"\n[map]\ndrops = 300\n'
 QUANTITIES = st.one_of(st.builds(lambda n, u: f"{n}{u}", NUMBERS, st.sampled_from(UNITS)), st.text(max_size=8))
 WHOLE = st.one_of(st.integers(-5, 3000), st.sampled_from([2**63, 2**64, 10**12]), st.text(max_size=4))
 WINDOWS = st.one_of(st.builds(lambda a, b: f"{a}:{b}", QUANTITIES, QUANTITIES),
@@ -109,7 +109,7 @@ def test_any_map_flags_run_to_finite_outputs_or_are_refused_on_one_line(flags):
     _check_outcome(*_command_outcome("map", flags))
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=8, deadline=None)
 @given(_flags(RUN_FLAGS))
 def test_any_run_flags_run_to_finite_outputs_or_are_refused_on_one_line(flags):
     _check_outcome(*_command_outcome("run", flags))

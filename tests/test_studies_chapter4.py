@@ -108,20 +108,18 @@ def test_map_calibration_reports_two_windows_where_two_exist(tmp_path):
 
 def test_reference_study_runs_every_part_then_reuses_them_and_redoes_what_changed(tmp_path):
     out = tmp_path / "reference"
-    argv = ["study", "reference", "--out", str(out), "--drops", "12", "--map-drops", "200", "--set", "board.rows=6",
-            "--set", 'board.width="6 cm"']
-    assert main(argv) == 0
+    argv = ["study", "reference", "--out", str(out), "--drops", "12", "--set", "board.rows=6", "--set",
+            'board.width="6 cm"']
+    assert main([*argv, "--map-drops", "200"]) == 0
     record = json.loads((out / "parts.json").read_text())
     assert len(record) == 13 and all(entry["finished"] for entry in record.values())
     report = (out / "report" / "report.html").read_text()
     for part in ("dem-njit-90", "dem-njit-70", "map-sweep", "height-map", "height-dem", "convergence-njit-70",
                  "calibrate-map-njit-90", "map-njit-70", "comparison"):
         assert f": {part}</a>" in report
-    stamp = (out / "dem-njit-70" / "summary.json").stat().st_mtime_ns
-    assert main([*argv[:-4], "--set", "board.rows=6", "--set", 'board.width="6 cm"', "--set",
-                 "back_plate.friction=0.3"]) == 0  # a material changed: every part reads it, all are redone
-    assert (out / "dem-njit-70" / "summary.json").stat().st_mtime_ns != stamp
-    stamp = (out / "dem-njit-70" / "summary.json").stat().st_mtime_ns
-    assert main([*argv[:-4], "--set", "board.rows=6", "--set", 'board.width="6 cm"', "--set",
-                 "back_plate.friction=0.3"]) == 0
-    assert (out / "dem-njit-70" / "summary.json").stat().st_mtime_ns == stamp  # unchanged: reused
+    stamps = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("*/*.json")}
+    assert main([*argv, "--map-drops", "300"]) == 0  # the map parts change; the DEM parts do not
+    again = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("*/*.json")}
+    redone = {name for name in stamps if again[name] != stamps[name]}
+    assert redone == {"map-sweep", "height-map", "calibrate-map-njit-90", "calibrate-map-njit-70", "map-njit-90",
+                      "map-njit-70", "comparison"}

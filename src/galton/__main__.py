@@ -1,6 +1,7 @@
 """``galton`` and ``python -m galton``: the command, with a Ctrl-C during start-up (while
 the libraries load) answered on one line like one at any later moment."""
 
+import signal
 import sys
 
 
@@ -11,7 +12,11 @@ def main(argv=None):
     except KeyboardInterrupt:
         sys.stderr.write("galton: interrupted while starting; nothing was written\n")
         return 130
-    return command(argv)
+    status = command(argv)
+    # The outcome is written and said: a Ctrl-C while the interpreter shuts its library
+    # threads down would only print a traceback from inside them.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return status
 
 
 if __name__ == "__main__":
