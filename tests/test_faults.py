@@ -16,10 +16,16 @@ from galton.replay import compare_ensembles
 TIMINGS = ("wall_time_s", "ball_steps_per_s")
 
 
+def _default_sigint():
+    # A test runner started in the background inherits SIGINT ignored, and Python keeps an
+    # inherited "ignore": give the command the disposition a terminal would.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(*args):
     """The installed command's entry point (`python -m galton`), started in a subprocess."""
     return subprocess.Popen([sys.executable, "-m", "galton", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_default_sigint)
 
 
 def test_sigint_and_sigkill_at_random_moments_then_resume_give_the_uninterrupted_result(tmp_path):
