@@ -117,14 +117,15 @@ def cmd_run(args):
 def _replay(args):
     import tempfile
 
-    from .replay import open_replayable, replay
+    from .io import open_finished_run
+    from .replay import replay
 
     given = [flag for flag, value in (("CONFIG", args.config), ("--preset", args.preset), ("--drops", args.drops),
                                       ("--seed", args.seed), ("--resume", args.resume)) if value]
     if given:
         raise ConfigError("--replay", args.replay, f"replays the run's own record; {given[0]} cannot be given with it")
     folder = Path(args.replay)
-    original = open_replayable(folder)
+    original = open_finished_run(folder, "--replay")
     with tempfile.TemporaryDirectory(prefix="galton-replay-") as scratch:
         with locked_folder(args.out or Path(scratch) / "replay", original.attrs["model"]) as out:
             if (out / "ensemble.zarr").exists():
@@ -212,15 +213,9 @@ def cmd_export(args):
 
 
 def _open_run(folder):
-    from . import io
+    from .io import open_finished_run
 
-    store = folder / "ensemble.zarr"
-    if not store.exists():
-        raise ConfigError("RUN_DIR", str(folder), "holds no ensemble.zarr (made by `galton run` or `galton map`)")
-    ds = io.open_checked(store, "RUN_DIR")
-    if ds.attrs.get("model") == "dem" and not bool(ds.completed.all()):
-        raise ConfigError("RUN_DIR", str(folder), "the run is incomplete; finish it with `galton run --resume`")
-    return ds
+    return open_finished_run(folder)
 
 
 def _analysis_options(args, rows=False):
@@ -302,11 +297,11 @@ def cmd_study_height(args):
         study = height_study(source, args.model, multiples, drops, args.seed, overrides, folder=out,
                              progress=not args.no_progress)
         summary = report.write_height(study, out, time.perf_counter() - started)
-    unit, scale = ("cm²/row", 1e4) if args.model == "map" else ("cm²/s", 1e4)
+    unit = "cm²/row" if args.model == "map" else "cm²/s"
     for entry in summary["heights"]:
         print(f"{entry['multiple']}h ({entry['rows']} rows): σ = {entry['exit_std'] * 100:.4g} cm, "
               f"σ²/H = {entry['sigma2_per_height'] * 100:.4g} cm [{entry['sigma2_per_height_low'] * 100:.4g}, "
-              f"{entry['sigma2_per_height_high'] * 100:.4g}], D = {entry['diffusion'] * scale:.4g} {unit}"
+              f"{entry['sigma2_per_height_high'] * 100:.4g}], D = {entry['diffusion'] * 1e4:.4g} {unit}"
               + (f"; {entry['drops_touching_walls']} drops touched a side wall" if entry["drops_touching_walls"] else ""))
     verdict = "constant within its errors: diffusive" if summary["diffusive"] else \
         "NOT constant within its errors: the transport is not diffusive here"

@@ -171,35 +171,37 @@ def comparison(columns, reference=None):
     for quantity, (label, unit, _, _) in QUANTITIES.items():
         if not any(quantity in column.estimates for column in columns):
             continue
-        cells = {}
-        for column in columns:
-            estimate = column.estimates.get(quantity)
-            if estimate is None:
-                cells[column.name] = {"value": None, "low": None, "high": None, "difference_percent": None}
-                continue
-            against = base.get(quantity)
-            difference = None
-            if against is not None and against.value != 0:
-                difference = 100.0 * (estimate.value - against.value) / against.value
-            cells[column.name] = {"value": estimate.value, "low": _finite(estimate.low), "high": _finite(estimate.high),
-                                  "difference_percent": difference}
+        cells = {column.name: cell(column.estimates.get(quantity), base.get(quantity)) for column in columns}
         rows.append({"quantity": quantity, "label": label, "unit": unit, "cells": cells})
     return {"reference": reference, "columns": [{"name": c.name, "kind": c.kind} for c in columns], "rows": rows}
+
+
+def cell(estimate, against=None):
+    """One table cell: ``value``, ``low``, ``high`` (SI; None where unknown) and
+    ``difference_percent`` against the estimate ``against`` (None without one, or at 0)."""
+    if estimate is None:
+        return {"value": None, "low": None, "high": None, "difference_percent": None}
+    difference = None
+    if against is not None and against.value != 0:
+        difference = 100.0 * (estimate.value - against.value) / against.value
+    return {"value": estimate.value, "low": _finite(estimate.low), "high": _finite(estimate.high),
+            "difference_percent": difference}
 
 
 def _finite(value):
     return value if math.isfinite(value) else None
 
 
-def _display(cell, quantity, with_difference=True):
+def format_cell(entry, quantity, with_difference=True):
+    """A cell in display units: value [95 % bounds] (difference %), or — where unknown."""
     scale = QUANTITIES[quantity][3]
-    if cell["value"] is None:
+    if entry["value"] is None:
         return "—"
-    text = f"{cell['value'] * scale:.4g}"
-    if cell["low"] is not None:
-        text += f" [{cell['low'] * scale:.4g}, {cell['high'] * scale:.4g}]"
-    if with_difference and cell["difference_percent"] is not None:
-        text += f" ({cell['difference_percent']:+.1f} %)"
+    text = f"{entry['value'] * scale:.4g}"
+    if entry["low"] is not None:
+        text += f" [{entry['low'] * scale:.4g}, {entry['high'] * scale:.4g}]"
+    if with_difference and entry["difference_percent"] is not None:
+        text += f" ({entry['difference_percent']:+.1f} %)"
     return text
 
 
@@ -211,7 +213,7 @@ def as_markdown(table):
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for row in table["rows"]:
         label = f"{row['label']} ({QUANTITIES[row['quantity']][2]})"
-        cells = [_display(row["cells"][n], row["quantity"], n != table["reference"]) for n in names]
+        cells = [format_cell(row["cells"][n], row["quantity"], n != table["reference"]) for n in names]
         lines.append("| " + " | ".join([label, *cells]) + " |")
     return "\n".join(lines) + "\n"
 
@@ -222,7 +224,7 @@ def as_text(table):
     grid = [["quantity", *(f"{n} (reference)" if n == table["reference"] else n for n in names)]]
     for row in table["rows"]:
         grid.append([f"{row['label']} ({QUANTITIES[row['quantity']][2]})",
-                     *(_display(row["cells"][n], row["quantity"], n != table["reference"]) for n in names)])
+                     *(format_cell(row["cells"][n], row["quantity"], n != table["reference"]) for n in names)])
     widths = [max(len(line[i]) for line in grid) for i in range(len(grid[0]))]
     return "\n".join("  ".join(cell.ljust(width) for cell, width in zip(line, widths)).rstrip() for line in grid)
 

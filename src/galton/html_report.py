@@ -13,7 +13,7 @@ from pathlib import Path
 from string import Template
 
 from . import __version__
-from .compare import QUANTITIES, Column, _display, comparison, summary_estimates
+from .compare import QUANTITIES, Column, cell, comparison, format_cell, summary_estimates
 from .errors import ConfigError
 from .io import folder_kind, write_text_atomic
 
@@ -141,15 +141,9 @@ def _run_facts(summary, kind):
 
 def _estimates_table(column):
     rows = "".join(f"<tr><td>{html.escape(QUANTITIES[q][0])} ({QUANTITIES[q][2]})</td>"
-                   f"<td class='number'>{html.escape(_display(_cell(e), q, False))}</td></tr>"
+                   f"<td class='number'>{html.escape(format_cell(cell(e), q, False))}</td></tr>"
                    for q, e in column.estimates.items())
     return f"<table><tr><th>quantity</th><th>value [95 % interval]</th></tr>{rows}</table>"
-
-
-def _cell(estimate):
-    finite = estimate.low == estimate.low
-    return {"value": estimate.value, "low": estimate.low if finite else None,
-            "high": estimate.high if finite else None, "difference_percent": None}
 
 
 def _comparison_html(table):
@@ -157,7 +151,7 @@ def _comparison_html(table):
     head = "".join(f"<th>{html.escape(n)}{' (reference)' if n == table['reference'] else ''}</th>" for n in names)
     rows = []
     for row in table["rows"]:
-        cells = "".join(f"<td class='number'>{html.escape(_display(row['cells'][n], row['quantity'], n != table['reference']))}</td>"
+        cells = "".join(f"<td class='number'>{html.escape(format_cell(row['cells'][n], row['quantity'], n != table['reference']))}</td>"
                         for n in names)
         rows.append(f"<tr><td>{html.escape(row['label'])} ({QUANTITIES[row['quantity']][2]})</td>{cells}</tr>")
     return (f"<table><tr><th>quantity</th>{head}</tr>{''.join(rows)}</table>"

@@ -140,6 +140,20 @@ def open_checked(store, key, allow_damaged_batches=False):
     return ds
 
 
+def open_finished_run(folder, key="RUN_DIR"):
+    """The ensemble of a finished ``galton run`` or ``galton map`` in ``folder``, checked
+    sound (:func:`open_checked`); refuses (ConfigError on ``key``) a folder without one or a
+    DEM run not yet complete."""
+    folder = Path(folder)
+    store = folder / "ensemble.zarr"
+    if not store.exists():
+        raise ConfigError(key, str(folder), "holds no ensemble.zarr (made by `galton run` or `galton map`)")
+    ds = open_checked(store, key)
+    if ds.attrs.get("model") == "dem" and not bool(ds.completed.all()):
+        raise ConfigError(key, str(folder), "the run is incomplete; finish it with `galton run --resume`")
+    return ds
+
+
 def _plain(value):
     """JSON-ready Python value: numpy scalars and arrays to Python, NaN to None."""
     if isinstance(value, dict):

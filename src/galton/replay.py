@@ -10,8 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import config_from_toml
-from .errors import ConfigError
-from .io import open_checked, save_ensemble, software_versions
+from .io import save_ensemble, software_versions
 
 #: Per-drop records of how long things took: they differ from run to run by nature.
 TIMINGS = ("compute_time",)
@@ -20,25 +19,13 @@ TIMINGS = ("compute_time",)
 COMPARE_BLOCK = 100
 
 
-def open_replayable(folder):
-    """The finished ensemble in ``folder``, checked sound; refuses (ConfigError) anything else."""
-    folder = Path(folder)
-    store = folder / "ensemble.zarr"
-    if not store.exists():
-        raise ConfigError("--replay", str(folder), "holds no ensemble.zarr (made by `galton run` or `galton map`)")
-    original = open_checked(store, "--replay")
-    if original.attrs["model"] == "dem" and not bool(original.completed.all()):
-        raise ConfigError("--replay", str(folder), "the run is incomplete; finish it with `galton run --resume` first")
-    return original
-
-
 def replay(original, out, progress=False):
     """Run again a stored ensemble into ``out`` and compare the two.
 
     Parameters
     ----------
     original : xarray.Dataset
-        A finished run's ensemble, from :func:`open_replayable`.
+        A finished run's ensemble, from :func:`galton.io.open_finished_run`.
     out : Path
         An empty folder for the replayed ``ensemble.zarr``.
     progress : bool

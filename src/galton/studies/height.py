@@ -86,7 +86,7 @@ def height_study(source, model, multiples, drops, seed=0, overrides=None, folder
         raise ConfigError("--model", model, "must be map or dem")
     base, configs = height_configs(source, multiples, overrides)
     plan = {"study": "height", "model": model, "multiples": list(multiples), "drops": drops, "seed": seed,
-            "base": _plain_settings(base.settings)}
+            "base": base.settings}
     if folder is not None:
         claim_study_folder(folder, plan, "height_plan.json")
     results = []
@@ -102,10 +102,6 @@ def height_study(source, model, multiples, drops, seed=0, overrides=None, folder
             write_text_atomic(saved, json.dumps(result))
         results.append(result)
     return _dataset(results, model, drops, seed)
-
-
-def _plain_settings(settings):
-    return json.loads(json.dumps(settings, default=str))
 
 
 def _one_height(config, model, drops, seed, multiple):

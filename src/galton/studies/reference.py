@@ -125,7 +125,7 @@ def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, override
                                 "inputs": [signatures[d] for d in part.depends]})
         signatures[part.name] = signature
         out = folder / part.name
-        product = out / part.product if part.name != "report" else out / "report.html"
+        product = out / part.product
         known = record.get(part.name, {})
         if known.get("signature") == signature and known.get("finished") and product.exists():
             outcome[part.name] = {"done": True, "reused": True, "seconds": 0.0}
