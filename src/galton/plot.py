@@ -118,7 +118,7 @@ def plot_radial(radial, ax=None):
     """r² against ln(N0/(N0-N)) with the fitted line."""
     ax = ax or new_axes()
     shown = np.unique(np.linspace(0, len(radial.log_ratio) - 1, min(len(radial.log_ratio), MAX_POINTS)).astype(int))
-    label = "drops" if len(shown) == len(radial.log_ratio) else f"drops (every {len(radial.log_ratio) // len(shown)}th)"
+    label = "drops" if len(shown) == len(radial.log_ratio) else f"drops (1 in {len(radial.log_ratio) // len(shown)} shown)"
     ax.plot(radial.log_ratio[shown], radial.r_squared[shown] * CM**2, ".", ms=2, label=label)
     fit_x = radial.log_ratio[radial.fit_mask][[0, -1]]
     ax.plot(fit_x, (radial.slope * fit_x + radial.intercept) * CM**2, "-", color="tab:orange",
