@@ -1,10 +1,12 @@
-"""DEM throughput: ball-steps per second and the wall time of the full reference ensemble.
+"""DEM throughput: the hybrid integrator against the fixed step, and full-ensemble wall times.
 
-Run by hand: ``python benchmarks/bench_dem.py [--preset njit-90] [--drops 1500]``.
-Side by side in the same process, on a sample of drops, it times the baseline: the same
-kernel searching for contacts at every step instead of skipping provably contact-free
-flight (the results are bit-for-bit the same; tests check it), so the ratio does not
-depend on how busy the machine is.
+Run by hand: ``python benchmarks/bench_dem.py [--presets njit-90 njit-70] [--drops 1500]``.
+Side by side in the same process, on a sample of drops, alternating so both see the same
+machine, it times three ways of running the same drops: the hybrid (free flights jumped to
+the next contact), the fixed step skipping the contact search in provably free flight, and
+the fixed step searching at every step (the first baseline). Throughput is simulated
+ball-seconds per wall-second and per core. Then it times a full ensemble with histories
+streamed to Zarr, for each integrator.
 """
 
 import argparse
@@ -17,42 +19,50 @@ import numba
 import galton
 from galton.dem.runner import initial_states, run_dem, simulate
 
+WAYS = {"hybrid": ("hybrid", True), "fixed, skipping free flight": ("fixed", True),
+        "fixed, search every step": ("fixed", False)}
+
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--preset", default="njit-90")
-    parser.add_argument("--drops", type=int, default=None, help="default: the preset's (1500)")
-    parser.add_argument("--baseline-drops", type=int, default=40)
+    parser.add_argument("--presets", nargs="+", default=["njit-90", "njit-70"])
+    parser.add_argument("--drops", type=int, default=None, help="full ensemble (default: the preset's, 1500)")
+    parser.add_argument("--sample-drops", type=int, default=40)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    config = galton.load_config(args.preset)
-    board, params = config.board, config.dem
-    drops = config.dem_drops if args.drops is None else args.drops
     threads = numba.get_num_threads()
-    print(f"machine: {platform.processor() or platform.machine()}, {threads} threads; preset {args.preset}; "
-          f"dt = {params.time_step:.4g} s = t_c/{params.collision_time / params.time_step:.1f}")
-
-    sample = initial_states(board, config.release, config.dem_seed, 0, args.baseline_drops)
-    simulate(board, params, sample[:2], time_limit=0.01, histories=False)  # load the cache
-    rates = {"skipping free flight": [], "search every step": []}
-    for _ in range(args.repeat):  # alternate, so both see the same machine
-        for name, skip in (("skipping free flight", True), ("search every step", False)):
-            start = time.perf_counter()
-            run = simulate(board, params, sample, histories=False, skip_free_flight=skip)
-            rates[name].append(run["steps"].sum() / (time.perf_counter() - start))
-    best = {name: max(values) for name, values in rates.items()}
-    print(f"{args.baseline_drops} drops, no histories, best of {args.repeat}: "
-          + ", ".join(f"{name} {rate:.3g} ball-steps/s" for name, rate in best.items())
-          + f"; ratio {best['skipping free flight'] / best['search every step']:.2f}x")
-
-    with tempfile.TemporaryDirectory() as folder:
-        start = time.perf_counter()
-        ds = run_dem(config, drops=drops, store=f"{folder}/ensemble.zarr", progress=True)
-        wall = time.perf_counter() - start
-        total = int(ds.steps.sum())
-        exited = int(ds.exited.sum())
-    print(f"full ensemble: {drops} drops ({exited} exited), histories streamed to Zarr: {wall:.1f} s wall, "
-          f"{total:.3g} ball-steps, {total / wall:.3g} ball-steps/s = {total / wall / threads:.3g} per thread")
+    print(f"machine: {platform.processor() or platform.machine()}, {threads} threads")
+    for preset in args.presets:
+        config = galton.load_config(preset)
+        board, params = config.board, config.dem
+        drops = config.dem_drops if args.drops is None else args.drops
+        print(f"\n{preset}: dt = {params.time_step:.4g} s = t_c/{params.collision_time / params.time_step:.1f}")
+        sample = initial_states(board, config.release, config.dem_seed, 0, args.sample_drops)
+        for integrator, skip in WAYS.values():  # load the cache
+            simulate(board, params, sample[:2], time_limit=0.01, histories=False, skip_free_flight=skip,
+                     integrator=integrator)
+        rates = {name: [] for name in WAYS}
+        for _ in range(args.repeat):
+            for name, (integrator, skip) in WAYS.items():
+                start = time.perf_counter()
+                run = simulate(board, params, sample, histories=False, skip_free_flight=skip, integrator=integrator)
+                rates[name].append(run["steps"].sum() * params.time_step / (time.perf_counter() - start))
+        best = {name: max(values) for name, values in rates.items()}
+        baseline = best["fixed, search every step"]
+        for name, rate in best.items():
+            print(f"  {name:28s} {rate:10.4g} ball-s/s ({rate / threads:.4g} per core), {rate / baseline:6.1f}x "
+                  f"the search at every step, {rate / best['fixed, skipping free flight']:5.1f}x the skipping one")
+        for integrator in ("hybrid", "fixed"):
+            run_config = galton.load_config(preset, {"dem.integrator": integrator})
+            with tempfile.TemporaryDirectory() as folder:
+                start = time.perf_counter()
+                ds = run_dem(run_config, drops=drops, store=f"{folder}/ensemble.zarr")
+                wall = time.perf_counter() - start
+                simulated = float(ds.residence_time.sum())
+                exited = int(ds.exited.sum())
+                kernel = float(ds.compute_time.sum())
+            print(f"  full ensemble, {integrator}: {drops} drops ({exited} exited), histories streamed to Zarr: "
+                  f"{wall:.1f} s wall ({kernel:.1f} s in the kernel), {simulated / wall:.4g} ball-s/s")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from galton import load_config
@@ -143,14 +144,18 @@ def test_run_then_analyze(tmp_path):
     for name in ("trajectory.png", "exit_histogram.png", "msd.png", "vacf.png", "radial.png"):
         _assert_png(out / name)
     assert (out / "trajectory_0.csv").read_text().startswith("t_s,x_m,y_m,z_m")
-    assert "<VTKFile" in (out / "board.vtp").read_text()[:200]
+    assert (out / "board.vtu").read_bytes()[:200].count(b'type="UnstructuredGrid"') == 1
     assert main(["export", str(out), "--drop", "2", "--drop", "5"]) == 0
     assert (out / "trajectory_5.csv").read_text().count("\n") > 10
-    import xml.etree.ElementTree as ElementTree
+    import meshio
 
-    piece = ElementTree.parse(out / "trajectories.vtp").getroot().find("PolyData/Piece")
+    mesh = meshio.read(out / "trajectories.vtu")
     pins = len(load_config(config).board.pin_positions())
-    assert int(piece.get("NumberOfLines")) == pins + 2
+    label = mesh.cell_data["trajectory"][0]
+    assert (label == 0).sum() == pins and set(np.unique(label)) == {0, 1, 2}
+    segments = mesh.cells[0].data[label == 2]  # drop 5, in order: consecutive samples joined
+    assert len(segments) == (out / "trajectory_5.csv").read_text().count("\n") - 2
+    np.testing.assert_array_equal(segments[1:, 0], segments[:-1, 1])
     assert main(["export", str(out), "--drop", "99"]) == 2
     # a second run into the same folder must not silently overwrite it
     assert main(["run", str(config), "--out", str(out), "--no-progress"]) == 2

@@ -14,6 +14,7 @@ from galton.dem.params import SURFACES
 from galton.dem.runner import RunInterrupted, initial_states, run_dem, simulate
 
 SPEEDS = [0.05, 0.3, 1.0, 3.0]
+INTEGRATORS = ["fixed", "hybrid"]
 
 
 def _dem(preset="njit-90", dem=None, **surface):
@@ -28,7 +29,7 @@ def frictionless():
     return _dem(friction=0.0)
 
 
-def _head_on(board, params, speed, target):
+def _head_on(board, params, speed, target, integrator="fixed"):
     """A sphere flying at ``speed`` into the row-0 centre pin (``"pin"``) or the back plate."""
     state = np.zeros(9)
     if target == "pin":
@@ -45,7 +46,8 @@ def _head_on(board, params, speed, target):
         state[3] = -speed
     # long enough to touch, bounce and leave; too short to reach anything else
     limit = gap / speed + 2 * params.collision_time
-    run = simulate(board, params, state, gravity=np.zeros(3), time_limit=limit, histories=False)
+    run = simulate(board, params, state, gravity=np.zeros(3), time_limit=limit, histories=False,
+                   integrator=integrator)
     assert run["pin_contacts"][0] == (target == "pin")  # it met what it was aimed at, and nothing else
     final = run["final_state"][0]
     return {"pin": -final[3], "plate": final[5], "wall": final[3]}[target] / speed
@@ -57,11 +59,12 @@ MIXED = {"pins.restitution": 0.9, "back_plate.restitution": 0.7, "walls.restitut
 
 @pytest.mark.parametrize("target, surface", [("pin", "pins"), ("plate", "back_plate"), ("wall", "walls")])
 @pytest.mark.parametrize("speed", SPEEDS)
-def test_single_impact_restitution_is_that_surfaces_sqrt_k1_over_k2(reference, speed, target, surface):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_single_impact_restitution_is_that_surfaces_sqrt_k1_over_k2(reference, speed, target, surface, integrator):
     params = _dem(friction=0.0, dem=MIXED)
     expected = np.sqrt(params.stiffness / params.surface_table()[SURFACES.index(surface), 0])
     assert expected == pytest.approx(MIXED[f"{surface}.restitution"])
-    assert _head_on(reference.board, params, speed, target) == pytest.approx(expected, rel=0.01)
+    assert _head_on(reference.board, params, speed, target, integrator) == pytest.approx(expected, rel=0.01)
 
 
 def test_restitution_is_independent_of_stiffness(reference):
@@ -143,38 +146,62 @@ def _free_samples(board, history):
             & (history[:, 0] > radius) & (history[:, 0] < board.width - radius))
 
 
-def _energy_drift(board, release, steps_per_collision):
+def _energy(params, board, history):
+    """Kinetic + potential energy of each sample (J)."""
+    inertia = 0.4 * params.mass * (0.5 * board.particle_diameter) ** 2
+    return (0.5 * params.mass * (history[:, 3:6] ** 2).sum(1) + 0.5 * inertia * (history[:, 6:9] ** 2).sum(1)
+            - params.mass * history[:, :3] @ board.gravity())
+
+
+def _energy_drift(board, release, steps_per_collision, integrator="fixed"):
     """Largest spread of kinetic + potential energy, over contact-free samples of 4 bouncy
     3 s runs at e = 1, μ = 0, in units of m g∥ H."""
     params = _dem(restitution=1.0, friction=0.0, dem={"dem.steps_per_collision": steps_per_collision})
-    run = simulate(board, params, initial_states(board, release, 0, 0, 4), time_limit=3.0)
-    radius = 0.5 * board.particle_diameter
-    inertia = 0.4 * params.mass * radius**2
+    run = simulate(board, params, initial_states(board, release, 0, 0, 4), time_limit=3.0, integrator=integrator)
     drifts = []
     for i in range(4):
         history = run["history"][i, : run["samples"][i]].astype(float)
-        energy = (0.5 * params.mass * (history[:, 3:6] ** 2).sum(1) + 0.5 * inertia * (history[:, 6:9] ** 2).sum(1)
-                  - params.mass * history[:, :3] @ board.gravity())
+        energy = _energy(params, board, history)
         free = _free_samples(board, history)
         assert run["pin_contacts"][i] > 100 and free.sum() > 2000  # a long, bouncy run
         drifts.append(np.ptp(energy[free]))
     return max(drifts) / (params.mass * board.in_plane_gravity() * board.height)
 
 
-def test_elastic_frictionless_run_conserves_energy(reference):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_elastic_frictionless_run_conserves_energy(reference, integrator):
     # Each contact starts between two steps: a first-order impulse error of random sign,
     # so the energy wanders a little and converges as dt shrinks.
-    coarse = _energy_drift(reference.board, reference.release, 20)
-    fine = _energy_drift(reference.board, reference.release, 160)
+    coarse = _energy_drift(reference.board, reference.release, 20, integrator)
+    fine = _energy_drift(reference.board, reference.release, 160, integrator)
     assert coarse < 2e-2
     assert fine < coarse / 4
 
 
-def test_free_fall_matches_the_analytic_parabola(reference):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_free_flight_conserves_energy_to_rounding(reference, integrator):
+    # Thrown up above the board at 1 m/s: 0.2 s of flight before the first pin. The flight is
+    # a parabola for both integrators (Verlet is exact under a constant force; the hybrid
+    # jumps along it), so the energy holds to the float32 rounding of the samples.
+    board = reference.board
+    params = _dem(restitution=1.0, friction=0.0)
+    start = initial_states(board, reference.release, 0, 0, 1)
+    start[0, 4] = 1.0
+    run = simulate(board, params, start, time_limit=0.15, integrator=integrator)
+    assert run["pin_contacts"][0] == 0 and run["samples"][0] == 151
+    energy = _energy(params, board, run["history"][0].astype(float))
+    assert np.ptp(energy) < 1e-6 * params.mass * board.in_plane_gravity() * board.height
+    final = run["final_state"][0]
+    t = run["steps"][0] * params.time_step
+    assert final[1] == pytest.approx(start[0, 1] + t - 0.5 * board.in_plane_gravity() * t**2, abs=1e-12)
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_free_fall_matches_the_analytic_parabola(reference, integrator):
     board, params = reference.board, reference.dem
     release = dataclasses.replace(reference.release, height=0.02)
     start = initial_states(board, release, 0, 0, 1)
-    run = simulate(board, params, start, time_limit=0.05)
+    run = simulate(board, params, start, time_limit=0.05, integrator=integrator)
     history = run["history"][0].astype(float)
     t = np.arange(len(history)) * params.sample_interval
     g = board.in_plane_gravity()
@@ -204,8 +231,9 @@ def test_tilted_board_presses_on_the_back_plate():
     assert np.allclose(np.abs(history[:, 6]), spin, rtol=1e-2, atol=0.05)  # F_n oscillates on the plate spring
 
 
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("rolling_viscosity", [0.0, 5.0])
-def test_ball_rolls_down_the_back_plate_at_five_sevenths_g(rolling_viscosity):
+def test_ball_rolls_down_the_back_plate_at_five_sevenths_g(rolling_viscosity, integrator):
     # With μ = 2 > (2/7) tan θ + (5/7) η v the ball rolls without slipping. The viscous rolling torque
     # η R² N ω gives dv/dt = (5/7) g (sin θ - η v cos θ): v = v∞ (1 - exp(-t/τ)) with
     # v∞ = tan θ / η and τ = 7 / (5 g η cos θ); η = 0 is uniform acceleration (5/7) g sin θ.
@@ -213,7 +241,8 @@ def test_ball_rolls_down_the_back_plate_at_five_sevenths_g(rolling_viscosity):
                                             "back_plate.rolling_viscosity": f"{rolling_viscosity} s/m"})
     release = dataclasses.replace(config.release, height=0.01)
     start = initial_states(config.board, release, 0, 0, 1)
-    history = simulate(config.board, config.dem, start, time_limit=0.05)["history"][0].astype(float)
+    history = simulate(config.board, config.dem, start, time_limit=0.05, integrator=integrator)["history"][0]
+    history = history.astype(float)
     t = np.arange(len(history)) * config.dem.sample_interval
     g, theta = 9.80665, np.radians(70)
     if rolling_viscosity == 0.0:
@@ -256,9 +285,10 @@ def test_friction_spins_the_ball(reference):
     assert np.abs(run["history"][0, :, 8]).max() > 1.0
 
 
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("preset", ["njit-90", "njit-70"])
-def test_mirrored_release_gives_mirrored_trajectory(preset):
-    config = galton.load_config(preset)
+def test_mirrored_release_gives_mirrored_trajectory(preset, integrator):
+    config = galton.load_config(preset, {"dem.integrator": integrator})
     board = config.board
     start = initial_states(board, config.release, 5, 0, 1)
     mirrored = start.copy()
@@ -273,15 +303,18 @@ def test_mirrored_release_gives_mirrored_trajectory(preset):
     assert np.abs(one[:, 0] - board.centre_x).max() > 1e-3  # it did leave the centre line
 
 
-def _ensemble_stats(config, drops, steps_per_collision):
+def _ensemble_stats(config, drops, steps_per_collision, integrator="fixed"):
+    """(value, standard error) pairs: mean residence time, exit σ, mean pin contacts."""
     params = galton.load_config(config.settings, {"dem.steps_per_collision": steps_per_collision}).dem
     start = initial_states(config.board, config.release, 1, 0, drops)
-    run = simulate(config.board, params, start, histories=False)
+    run = simulate(config.board, params, start, histories=False, integrator=integrator)
     assert run["exited"].all()
     residence = run["steps"] * params.time_step
     exit_x = run["final_state"][:, 0] - start[:, 0]
+    pins = run["pin_contacts"]
     return (residence.mean(), residence.std(ddof=1) / np.sqrt(drops),
-            exit_x.std(ddof=1), exit_x.std(ddof=1) / np.sqrt(2 * (drops - 1)))
+            exit_x.std(ddof=1), exit_x.std(ddof=1) / np.sqrt(2 * (drops - 1)),
+            pins.mean(), pins.std(ddof=1) / np.sqrt(drops))
 
 
 def test_halving_dt_changes_ensemble_by_less_than_its_errors():
@@ -291,6 +324,33 @@ def test_halving_dt_changes_ensemble_by_less_than_its_errors():
     for value in (0, 2):  # mean residence time, exit σ
         combined = np.hypot(coarse[value + 1], fine[value + 1])
         assert abs(coarse[value] - fine[value]) < 2 * combined
+
+
+@pytest.mark.parametrize("preset", ["njit-90", "njit-70"])
+def test_hybrid_and_fixed_ensembles_agree_on_a_small_board(preset):
+    # The chaotic flight turns rounding into different drops, so the two agree as ensembles:
+    # within 3 combined standard errors (a 0.3 % chance per quantity of a false alarm).
+    config = galton.load_config(preset, {"board.rows": 30, "board.width": "20 cm"})
+    fixed = _ensemble_stats(config, 300, 20, "fixed")
+    hybrid = _ensemble_stats(config, 300, 20, "hybrid")
+    for value in (0, 2, 4):  # mean residence time, exit σ, pin contacts per drop
+        assert abs(fixed[value] - hybrid[value]) < 3 * np.hypot(fixed[value + 1], hybrid[value + 1])
+
+
+@pytest.mark.parametrize("preset, duration", [("njit-90", 0.1), ("njit-70", 0.06)])
+def test_hybrid_follows_the_fixed_step_trajectory_until_rounding_grows(preset, duration):
+    # The same steps through each contact, the flights in between jumped: until the chaos
+    # amplifies the rounding (after ~0.15 s at 90°, ~0.08 s at 70° where the ball also
+    # rattles between the plates), the two trajectories are the same to 0.1 µm.
+    config = galton.load_config(preset)
+    start = initial_states(config.board, config.release, 2, 0, 3)
+    fixed = simulate(config.board, config.dem, start, time_limit=duration, integrator="fixed")
+    hybrid = simulate(config.board, config.dem, start, time_limit=duration, integrator="hybrid")
+    assert fixed["pin_contacts"].min() >= 2  # and many plate impacts at 70°
+    np.testing.assert_array_equal(fixed["pin_contacts"], hybrid["pin_contacts"])
+    np.testing.assert_array_equal(fixed["steps"], hybrid["steps"])
+    assert np.abs(fixed["history"][..., :3] - hybrid["history"][..., :3]).max() < 1e-7
+    assert np.abs(fixed["history"][..., 3:6] - hybrid["history"][..., 3:6]).max() < 1e-4
 
 
 @pytest.mark.parametrize("preset", ["njit-90", "njit-70"])

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import PRESETS, load_config, preset_path
+from .config import INTEGRATORS, PRESETS, load_config, preset_path
 from .io import locked_folder, settings_to_toml
 from .errors import ConfigError
 from .units import to_si
@@ -102,7 +102,8 @@ def _map_run(config, analysis, out, keep, tables="auto"):
 def cmd_run(args):
     if args.replay:
         return _replay(args)
-    overrides = {f"dem.{key}": getattr(args, key) for key in ("drops", "seed") if getattr(args, key) is not None}
+    overrides = {f"dem.{key}": getattr(args, key) for key in ("drops", "seed", "integrator")
+                 if getattr(args, key) is not None}
     config = load_config(_source(args), overrides)
     analysis = _analysis_options(args)
     if args.batch_size < 1:
@@ -121,7 +122,8 @@ def _replay(args):
     from .replay import replay
 
     given = [flag for flag, value in (("CONFIG", args.config), ("--preset", args.preset), ("--drops", args.drops),
-                                      ("--seed", args.seed), ("--resume", args.resume)) if value]
+                                      ("--seed", args.seed), ("--integrator", args.integrator),
+                                      ("--resume", args.resume)) if value]
     if given:
         raise ConfigError("--replay", args.replay, f"replays the run's own record; {given[0]} cannot be given with it")
     folder = Path(args.replay)
@@ -206,9 +208,8 @@ def cmd_export(args):
         raise ConfigError("RUN_DIR", str(folder), "this map run kept no trajectories (run it with --trajectories yes)")
     board = config_from_toml(ds.attrs["config_toml"]).board
     out = Path(args.out or folder)
-    out.mkdir(parents=True, exist_ok=True)
-    report.export_drops(ds, out, board, args.drop, vtp_name=args.vtp)
-    print(f"wrote {', '.join(f'trajectory_{d}.csv' for d in args.drop)} and {args.vtp} into {out}")
+    report.export_drops(ds, out, board, args.drop, vtk_name=args.vtk)
+    print(f"wrote {', '.join(f'trajectory_{d}.csv' for d in args.drop)} and {args.vtk} into {out}")
     return 0
 
 
@@ -563,12 +564,15 @@ def build_parser():
     p = commands.add_parser("run", help="run the DEM model (the main job)",
                             description="Run a DEM ensemble and write into --out: ensemble.zarr (every drop's "
                             "result and sampled history, streamed as drops finish), summary.json, exits.csv, "
-                            "trajectory_0.csv, board.vtp (ParaView) and the figures trajectory.png, "
+                            "trajectory_0.csv, board.vtu (ParaView) and the figures trajectory.png, "
                             "exit_histogram.png, msd.png, vacf.png and radial.png. Ctrl-C stops after the batch "
                             "in flight, keeping every finished drop; --resume completes the run.")
     _add_source(p)
     p.add_argument("--drops", type=int, help="number of drops (overrides dem.drops; njit-90: 1500)")
     p.add_argument("--seed", type=int, help="random seed (overrides dem.seed)")
+    p.add_argument("--integrator", choices=INTEGRATORS,
+                   help="hybrid: jump each free flight to its next contact, found exactly, and step only through "
+                   "contacts; fixed: a time step throughout (overrides dem.integrator)")
     p.add_argument("--out", help="output folder (default out/dem-NAME)")
     p.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
     p.add_argument("--replay", metavar="RUN_DIR", help="run a finished DEM or map run again from its own record "
@@ -592,11 +596,11 @@ def build_parser():
 
     p = commands.add_parser("export", help="export chosen drops' trajectories as CSV and VTK (ParaView)",
                             description="Write RUN_DIR/trajectory_N.csv for each --drop N (DEM: t, position, "
-                            "velocity, ω; map: x by row) and a .vtp file with the pins and those trajectories.")
+                            "velocity, ω; map: x by row) and a .vtu file (VTK, binary) with the pins and those trajectories.")
     p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `galton run` or `galton map`")
     p.add_argument("--drop", type=int, action="append", required=True, metavar="N",
                    help="drop index to export (repeat for several)")
-    p.add_argument("--vtp", default="trajectories.vtp", help="VTK file name (default trajectories.vtp)")
+    p.add_argument("--vtk", default="trajectories.vtu", help="VTK file name (default trajectories.vtu)")
     p.add_argument("--out", help="folder to write into (default RUN_DIR)")
     p.set_defaults(func=cmd_export)
 

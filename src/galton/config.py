@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from .dem.params import SURFACES, DemParams, make_dem_params, make_surface
+from .dem.params import INTEGRATORS, SURFACES, DemParams, make_dem_params, make_surface
 from .errors import ConfigError
 from .geometry import LATTICES, Board
 from .map_model import MapParams
@@ -37,7 +37,7 @@ SCHEMA = {
     "dem": {
         "drops": "int", "seed": "int", "density": "density", "stiffness": "stiffness", "max_overlap": "fraction",
         "overlap_reference_speed": "speed", "steps_per_collision": "int", "time_step": "time",
-        "sample_interval": "time", "time_limit": "time",
+        "sample_interval": "time", "time_limit": "time", "integrator": ("choice", INTEGRATORS),
     },
     "map": {"drops": "int", "seed": "int", "c": "length"},
     **{surface: {"restitution": "float", "friction": "float", "tangential_restitution": "float",
@@ -237,5 +237,11 @@ def build_config(settings, name=""):
 
 
 def config_from_toml(text, name=""):
-    """Rebuild a :class:`Config` from the TOML text stored in an ensemble's attributes."""
-    return dataclasses.replace(load_config(tomllib.loads(text)), name=name)
+    """Rebuild a :class:`Config` from the TOML text stored in an ensemble's attributes.
+
+    A stored config without ``dem.integrator`` predates the hybrid integrator and was run
+    with the fixed step, which it keeps (the default is now the hybrid).
+    """
+    settings = tomllib.loads(text)
+    settings.setdefault("dem", {}).setdefault("integrator", "fixed")
+    return dataclasses.replace(load_config(settings), name=name)

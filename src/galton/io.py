@@ -348,49 +348,32 @@ def write_trajectory_csv(ds, drop, path):
         np.savetxt(temporary, table, delimiter=",", header=header, comments="", fmt=formats)
 
 
-def write_vtp(board, path, trajectories=()):
-    """VTK XML PolyData (.vtp, opens in ParaView): each pin a line across the plate gap,
-    and each trajectory (an (n, 3) array of x, y, z in m) a polyline."""
+def write_vtu(board, path, trajectories=()):
+    """VTK XML UnstructuredGrid (.vtu, binary and zlib-compressed, by meshio; opens in
+    ParaView): each pin a line across the plate gap, and each trajectory (an (n, 3) array of
+    x, y, z in m) a chain of line segments. The cell array ``trajectory`` is 0 on pins and
+    k on the k-th trajectory's segments, to colour or threshold them by."""
+    import meshio
+
     pins = board.pin_positions()
-    points = [np.column_stack([pins[:, 1], pins[:, 2], np.zeros(len(pins))]),
-              np.column_stack([pins[:, 1], pins[:, 2], np.full(len(pins), board.plate_gap)])]
     n_pins = len(pins)
-    connectivity = [np.column_stack([np.arange(n_pins), np.arange(n_pins) + n_pins]).ravel()]
-    offsets = [2 * np.arange(1, n_pins + 1)]
-    kind = [np.zeros(n_pins, dtype=int)]
+    points = [np.column_stack([pins[:, 1], pins[:, 2], np.zeros(n_pins)]),
+              np.column_stack([pins[:, 1], pins[:, 2], np.full(n_pins, board.plate_gap)])]
+    segments = [np.column_stack([np.arange(n_pins), np.arange(n_pins) + n_pins])]
+    labels = [np.zeros(n_pins, dtype=np.int32)]
     start = 2 * n_pins
     for number, path_points in enumerate(trajectories, start=1):
         path_points = np.asarray(path_points, dtype=float)
         path_points = path_points[np.all(np.isfinite(path_points), axis=1)]
+        chain = start + np.arange(len(path_points))
         points.append(path_points)
-        connectivity.append(start + np.arange(len(path_points)))
-        offsets.append(np.array([offsets[-1][-1] + len(path_points)]))
-        kind.append(np.array([number]))
+        segments.append(np.column_stack([chain[:-1], chain[1:]]))
+        labels.append(np.full(max(len(path_points) - 1, 0), number, dtype=np.int32))
         start += len(path_points)
-    xyz, conn = np.concatenate(points), np.concatenate(connectivity)
-    offs, kinds = np.concatenate(offsets), np.concatenate(kind)
-
-    def text(array, fmt):
-        return " ".join(fmt % v for v in np.ravel(array))
-
-    write_text_atomic(path, f"""<?xml version="1.0"?>
-<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian">
-  <PolyData>
-    <Piece NumberOfPoints="{len(xyz)}" NumberOfVerts="0" NumberOfLines="{len(offs)}" NumberOfStrips="0" NumberOfPolys="0">
-      <Points>
-        <DataArray type="Float64" NumberOfComponents="3" format="ascii">{text(xyz, "%.7e")}</DataArray>
-      </Points>
-      <Lines>
-        <DataArray type="Int64" Name="connectivity" format="ascii">{text(conn, "%d")}</DataArray>
-        <DataArray type="Int64" Name="offsets" format="ascii">{text(offs, "%d")}</DataArray>
-      </Lines>
-      <CellData Scalars="trajectory">
-        <DataArray type="Int32" Name="trajectory" format="ascii">{text(kinds, "%d")}</DataArray>
-      </CellData>
-    </Piece>
-  </PolyData>
-</VTKFile>
-""")
+    mesh = meshio.Mesh(np.concatenate(points), [("line", np.concatenate(segments))],
+                       cell_data={"trajectory": [np.concatenate(labels)]})
+    with atomic_output(path) as temporary:
+        meshio.write(temporary, mesh, file_format="vtu", binary=True, compression="zlib")
 
 
 def settings_to_toml(settings):

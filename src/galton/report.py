@@ -11,8 +11,8 @@ from . import io, plot
 from .analysis import analyze
 from .errors import ConfigError
 
-#: Trajectories written to the .vtp file of a DEM run.
-VTP_TRAJECTORIES = 10
+#: Trajectories written to the .vtu file of a DEM run.
+VTK_TRAJECTORIES = 10
 
 
 def analyze_run(ds, out, board, fit_window=None, vacf_cutoff=None, convention="standard", residence_time=None,
@@ -112,7 +112,7 @@ MAX_TABLE_ROWS = 100_000
 
 def write_tables(ds, out, board, tables="auto"):
     """exits.csv (``tables``: "yes", "no", or "auto": up to :data:`MAX_TABLE_ROWS` drops);
-    for the DEM also trajectory_0.csv and board.vtp (pins and the first paths).
+    for the DEM also trajectory_0.csv and board.vtu (pins and the first paths).
 
     Returns
     -------
@@ -128,19 +128,23 @@ def write_tables(ds, out, board, tables="auto"):
         skipped = (f"not written for {drops} drops (more than {MAX_TABLE_ROWS}); ensemble.zarr holds the same "
                    "numbers; --tables yes writes it") if tables == "auto" else "not asked for (--tables no)"
     if ds.attrs["model"] == "dem" and "x" in ds:
-        export_drops(ds, out, board, range(min(VTP_TRAJECTORIES, ds.sizes["drop_id"])), csv_drops=[0])
+        export_drops(ds, out, board, range(min(VTK_TRAJECTORIES, ds.sizes["drop_id"])), csv_drops=[0])
     return skipped
 
 
-def export_drops(ds, out, board, drops, csv_drops=None, vtp_name="board.vtp"):
+def export_drops(ds, out, board, drops, csv_drops=None, vtk_name="board.vtu"):
     """Write trajectory_N.csv for each of ``csv_drops`` (default: all of ``drops``) and one
-    VTK file of the pins with the paths of ``drops`` (DEM: x, y, z; map: x by row)."""
+    VTK file of the pins with the paths of ``drops`` (DEM: x, y, z; map: x by row), making
+    ``out`` if needed once the request is checked."""
     out = Path(out)
     drops = list(drops)
     size = ds.sizes["drop_id"]
     for drop in drops:
         if not 0 <= drop < size:
             raise ConfigError("--drop", drop, f"the run has drops 0 to {size - 1}")
+    if Path(vtk_name).suffix != ".vtu" or Path(vtk_name).name != str(vtk_name):
+        raise ConfigError("--vtk", vtk_name, "must be a file name ending in .vtu (VTK XML UnstructuredGrid)")
+    out.mkdir(parents=True, exist_ok=True)
     paths = []
     for drop in drops:
         if ds.attrs["model"] == "dem":
@@ -152,7 +156,7 @@ def export_drops(ds, out, board, drops, csv_drops=None, vtp_name="board.vtp"):
                                           np.full(board.rows, 0.5 * board.plate_gap)]))
     for drop in drops if csv_drops is None else csv_drops:
         io.write_trajectory_csv(ds, drop, out / f"trajectory_{drop}.csv")
-    io.write_vtp(board, out / vtp_name, paths)
+    io.write_vtu(board, out / vtk_name, paths)
 
 
 def write_sensitivity(indices, out, wall_time, drops):

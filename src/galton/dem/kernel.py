@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..contact import latching_spring, rolling_torque, spring_slider
+from .events import next_contact_time
 
 N_SLOTS = 6
 _PIN_ID_STRIDE = 1 << 32
@@ -81,9 +82,33 @@ def _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass, h
             wx + half_over_inertia * tx, wy + half_over_inertia * ty, wz + half_over_inertia * tz)
 
 
+@njit(cache=True, inline="always")
+def _fly(steps, dt, x, y, z, vx, vy, vz, wx, wy, wz, ax, ay, az, history, samples, until_sample, steps_per_sample):
+    """Advance a free flight by ``steps`` whole time steps on its parabola (exactly what
+    velocity Verlet gives under a constant force), recording the samples it passes.
+
+    Returns the new (x, y, z, vx, vy, vz), samples written and steps until the next sample.
+    """
+    elapsed = 0
+    while until_sample < steps - elapsed and samples < history.shape[0]:
+        elapsed += until_sample
+        t = elapsed * dt
+        history[samples, 0] = x + t * (vx + 0.5 * ax * t)
+        history[samples, 1] = y + t * (vy + 0.5 * ay * t)
+        history[samples, 2] = z + t * (vz + 0.5 * az * t)
+        history[samples, 3], history[samples, 4], history[samples, 5] = vx + ax * t, vy + ay * t, vz + az * t
+        history[samples, 6], history[samples, 7], history[samples, 8] = wx, wy, wz
+        samples += 1
+        until_sample = steps_per_sample
+    until_sample -= steps - elapsed
+    t = steps * dt
+    return (x + t * (vx + 0.5 * ax * t), y + t * (vy + 0.5 * ay * t), z + t * (vz + 0.5 * az * t),
+            vx + ax * t, vy + ay * t, vz + az * t, samples, until_sample)
+
+
 @njit(cache=True)
 def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
-                  history):
+                  hybrid, history):
     """Integrate one drop from ``initial`` until it exits below ``exit_y`` or ``max_steps``.
 
     Parameters
@@ -109,6 +134,13 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         Skip the contact search while a bound proves no contact can begin (see
         :func:`_contact_free_steps`); the forces, hence the results, are bit-for-bit those
         of a search at every step.
+    hybrid : bool
+        Event-driven free flight: whenever the sphere touches nothing, jump along its
+        parabola to the last whole step before the next contact, found exactly
+        (:func:`galton.dem.events.next_contact_time`), instead of stepping there. Contacts
+        are integrated step by step as in the fixed-step kernel, and time stays on its grid
+        of steps (samples and residence times are whole steps), so the two differ only by
+        rounding, which the chaotic flight then amplifies.
     history : ndarray, shape (max_samples, 9), float32
         Filled with the state at t = 0, s dt, 2 s dt, ... up to the end of the drop.
 
@@ -227,7 +259,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                                                   fx, fy, fz, tx, ty, tz)
             else:
                 _release(slot, max_overlap, spring)
-        if skip_free_flight and not in_contact:
+        if skip_free_flight and not hybrid and not in_contact:
             free_steps = _contact_free_steps(np.sqrt(nearest2) - reach, x - radius, width - radius - x, z - radius,
                                              plate_gap - radius - z, vx, vy, vz, gravity, dt, max_steps)
         if first:
@@ -237,13 +269,22 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                                             half_over_inertia)
         step += 1
         until_sample -= 1
+        if hybrid and not in_contact and step < max_steps:
+            free_time = next_contact_time((x, y, z, vx, vy, vz), geometry, (material[3], material[4], material[5]),
+                                          exit_y, (max_steps - step) * dt, 0.01 * dt)
+            jump = int(free_time / dt) - 1  # whole steps that surely end before the contact
+            if jump > 0:
+                x, y, z, vx, vy, vz, samples, until_sample = _fly(
+                    jump, dt, x, y, z, vx, vy, vz, wx, wy, wz, material[3], material[4], material[5], history,
+                    samples, until_sample, steps_per_sample)
+                step += jump
     final = np.array([x, y, z, vx, vy, vz, wx, wy, wz])
     return final, step, samples, pin_contacts, wall_contacts, exited
 
 
 @njit(parallel=True, cache=True, nogil=True)
 def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
-                   history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
+                   hybrid, history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
     """Run drops ``initial[i]`` in parallel; each fills row i of every output array.
 
     Outputs: ``history`` (n, max_samples, 9) float32; ``final_state`` (n, 9); ``steps``,
@@ -253,7 +294,7 @@ def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, m
     for i in prange(initial.shape[0]):
         state, n_steps, n_samples, n_pins, n_walls, out = simulate_drop(initial[i], geometry, material, surface, dt,
                                                                steps_per_sample, max_steps, exit_y, skip_free_flight,
-                                                               history[i])
+                                                               hybrid, history[i])
         history[i, n_samples:, :] = np.nan
         final_state[i] = state
         steps[i] = n_steps

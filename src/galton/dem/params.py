@@ -15,6 +15,10 @@ MAX_STEPS_PER_DROP = 1e10
 MIN_UNLOADING_STEPS = 2
 
 
+#: Integrators of the DEM kernel: a fixed time step throughout, or the hybrid that jumps each
+#: free flight to its next contact, found exactly, and steps only through contacts.
+INTEGRATORS = ("fixed", "hybrid")
+
 #: The surfaces a sphere can touch, each with its own material; the kernel's surface table
 #: has one row per surface, in this order.
 SURFACES = ("pins", "back_plate", "cover_plate", "walls")
@@ -91,6 +95,8 @@ class DemParams:
     time_limit : float
         Longest simulated time of one drop (s); a drop still on the board then is recorded
         as not exited.
+    integrator : str
+        One of :data:`INTEGRATORS`.
     """
 
     mass: float
@@ -102,6 +108,7 @@ class DemParams:
     time_step: float
     sample_interval: float
     time_limit: float
+    integrator: str = "hybrid"
 
     @property
     def surfaces(self):
@@ -148,7 +155,7 @@ def sphere_mass(diameter, density):
 
 def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None, max_overlap=0.005,
                     overlap_reference_speed=1.0, steps_per_collision=20, time_step=None, sample_interval=1e-3,
-                    time_limit=30.0):
+                    time_limit=30.0, integrator="hybrid"):
     """Resolve user-level DEM settings into :class:`DemParams`.
 
     K1 is either given (``stiffness``, N/m) or follows from the largest allowed overlap: a
@@ -169,6 +176,8 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
     ConfigError
         For values outside their physical range or a time step too large for the stiffness.
     """
+    if integrator not in INTEGRATORS:
+        raise ConfigError("dem.integrator", integrator, f"must be one of {', '.join(INTEGRATORS)}")
     _positive("dem.density", density, "kg/m^3")
     _positive("dem.sample_interval", sample_interval, "s")
     _positive("dem.time_limit", time_limit, "s")
@@ -218,7 +227,7 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
                           f"shorter than the time step {time_step:.3g} s")
     time_step = sample_interval / np.ceil(sample_interval / time_step - 1e-9)
     return DemParams(mass, float(stiffness), *(surfaces[name] for name in SURFACES), float(time_step),
-                     float(sample_interval), float(time_limit))
+                     float(sample_interval), float(time_limit), integrator)
 
 
 def _positive(key, value, unit):

@@ -70,7 +70,8 @@ def initial_states(board, release, seed, first_drop, count):
     return states
 
 
-def simulate(board, params, initial, gravity=None, time_limit=None, histories=True, skip_free_flight=True):
+def simulate(board, params, initial, gravity=None, time_limit=None, histories=True, skip_free_flight=True,
+             integrator=None):
     """Run the kernel on given initial states (one batch, in memory).
 
     Parameters
@@ -88,6 +89,9 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
     skip_free_flight : bool
         Skip the contact search in provably contact-free flight (same results, faster);
         False searches at every step, the reference the optimisation is tested against.
+        Only the fixed-step integrator uses it.
+    integrator : str, optional
+        Override of ``params.integrator`` ("fixed" or "hybrid").
 
     Returns
     -------
@@ -113,7 +117,7 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
     previous = numba.set_parallel_chunksize(1)  # drops differ in length: hand them out one by one
     try:
         simulate_drops(initial, geometry, material, surface, params.time_step, params.steps_per_sample, max_steps, exit_y,
-                       skip_free_flight, out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
+                       skip_free_flight, (integrator or params.integrator) == "hybrid", out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
                        out["wall_contacts"], out["exited"])
     finally:
         numba.set_parallel_chunksize(previous)
