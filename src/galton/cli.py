@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import INTEGRATORS, PRESETS, load_config, preset_path
+from .config import DEVICES, INTEGRATORS, PRESETS, load_config, preset_path
 from .io import locked_folder, settings_to_toml
 from .errors import ConfigError
 from .units import to_si
@@ -59,9 +59,9 @@ def cmd_map(args):
     analysis = _analysis_options(args, rows=True)
     if args.sweep:
         c_values = _sweep_values(args.sweep)
-        with locked_folder(args.out or f"out/map-{config.name}", "sweep") as out:
+        with _cluster(args) as client, locked_folder(args.out or f"out/map-{config.name}", "sweep") as out:
             started = time.perf_counter()
-            sweep = c_sweep(board, release, c_values, params.drops, params.seed)
+            sweep = c_sweep(board, release, c_values, params.drops, params.seed, client)
             report.write_sweep(sweep, out, wall_time=time.perf_counter() - started)
         print(f"c sweep: {len(sweep.c)} values x {params.drops} drops; "
               f"diffusive bound c = {sweep.attrs['c_bound_m'] / 0.0254:.4f} in; wrote {out}")
@@ -70,17 +70,21 @@ def cmd_map(args):
 
     keep = {"yes": True, "no": False}.get(args.trajectories, params.drops * board.rows <= AUTO_TRAJECTORY_VALUES)
     check_map_memory(board, params, keep)
-    with locked_folder(args.out or f"out/map-{config.name}", "map") as out:
-        return _map_run(config, analysis, out, keep, args.tables)
+    if args.device == "gpu":
+        from .resources import check_gpu
+
+        check_gpu("--device")
+    with _cluster(args) as client, locked_folder(args.out or f"out/map-{config.name}", "map") as out:
+        return _map_run(config, analysis, out, keep, args.tables, args.device, client)
 
 
-def _map_run(config, analysis, out, keep, tables="auto"):
+def _map_run(config, analysis, out, keep, tables="auto", device="cpu", client=None):
     from . import io, report
     from .map_model import MapParams, run_map
 
     board, release, params = config.board, config.release, config.map
     started = time.perf_counter()
-    ds = run_map(board, release, params, trajectories=keep)
+    ds = run_map(board, release, params, trajectories=keep, device=device, client=client)
     wall = time.perf_counter() - started
     ds.attrs.update({"config_toml": settings_to_toml(config.settings), "galton_version": __version__,
                      "software_versions": io.software_versions(), "config_name": config.name, "wall_time_s": wall,
@@ -102,7 +106,7 @@ def _map_run(config, analysis, out, keep, tables="auto"):
 def cmd_run(args):
     if args.replay:
         return _replay(args)
-    overrides = {f"dem.{key}": getattr(args, key) for key in ("drops", "seed", "integrator")
+    overrides = {f"dem.{key}": getattr(args, key) for key in ("drops", "seed", "integrator", "device")
                  if getattr(args, key) is not None}
     config = load_config(_source(args), overrides)
     analysis = _analysis_options(args)
@@ -111,8 +115,12 @@ def cmd_run(args):
     from .dem.runner import check_ensemble_memory
 
     check_ensemble_memory(config.dem_drops)
-    with locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
-        return _dem_run(config, args, analysis, out)
+    if config.dem.device == "gpu" and args.scheduler is None and args.workers is None:
+        from .resources import check_gpu
+
+        check_gpu()
+    with _cluster(args) as client, locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
+        return _dem_run(config, args, analysis, out, client)
 
 
 def _replay(args):
@@ -123,6 +131,8 @@ def _replay(args):
 
     given = [flag for flag, value in (("CONFIG", args.config), ("--preset", args.preset), ("--drops", args.drops),
                                       ("--seed", args.seed), ("--integrator", args.integrator),
+                                      ("--device", args.device), ("--scheduler", args.scheduler),
+                                      ("--workers", args.workers),
                                       ("--resume", args.resume)) if value]
     if given:
         raise ConfigError("--replay", args.replay, f"replays the run's own record; {given[0]} cannot be given with it")
@@ -146,7 +156,7 @@ def _replay(args):
     return 1
 
 
-def _dem_run(config, args, analysis, out):
+def _dem_run(config, args, analysis, out, client=None):
     from . import report
     from .dem.runner import RunInterrupted, run_dem
 
@@ -163,7 +173,7 @@ def _dem_run(config, args, analysis, out):
           f"(t_c / {config.dem.collision_time / config.dem.time_step:.1f}); writing {out}", file=sys.stderr)
     try:
         ds = run_dem(config, store=store, resume=args.resume, batch_size=args.batch_size,
-                     progress=not args.no_progress)
+                     progress=not args.no_progress, client=client)
     except RunInterrupted as stop:
         sys.stderr.write(f"galton: {stop}\n")
         return 130
@@ -266,10 +276,10 @@ def cmd_study_sensitivity(args):
     source, factors, overrides, out = _study_inputs(args, "sensitivity")
     samples = args.samples or (10 if args.method == "morris" else 16)
     check_study(source, factors, args.method, samples, args.drops, overrides)
-    with locked_folder(out, "sensitivity"):
+    with _cluster(args) as client, locked_folder(out, "sensitivity"):
         started = time.perf_counter()
         indices = run_sensitivity(source, factors, args.method, samples, args.drops, args.seed, overrides, folder=out,
-                                  progress=not args.no_progress)
+                                  progress=not args.no_progress, client=client)
         summary = report.write_sensitivity(indices, out, time.perf_counter() - started, args.drops)
     for name, entry in summary["indices"].items():
         print(f"{name}: " + " > ".join(entry["ranking"]))
@@ -293,10 +303,10 @@ def cmd_study_height(args):
     from .studies.height import height_configs
 
     height_configs(source, multiples, overrides)  # every height's board checked before anything is made
-    with locked_folder(args.out or f"out/height-{args.model}-{config.name}", "height") as out:
+    with _cluster(args) as client, locked_folder(args.out or f"out/height-{args.model}-{config.name}", "height") as out:
         started = time.perf_counter()
         study = height_study(source, args.model, multiples, drops, args.seed, overrides, folder=out,
-                             progress=not args.no_progress)
+                             progress=not args.no_progress, client=client)
         summary = report.write_height(study, out, time.perf_counter() - started)
     unit = "cm²/row" if args.model == "map" else "cm²/s"
     for entry in summary["heights"]:
@@ -364,10 +374,10 @@ def cmd_calibrate_dem(args):
     info, measurements = load_measured(args.measured)
     source, factors, overrides, out = _study_inputs(args, "calibrate")
     check_calibration(source, factors, measurements, args.trials, args.drops, overrides)
-    with locked_folder(out, "calibration"):
+    with _cluster(args) as client, locked_folder(out, "calibration"):
         started = time.perf_counter()
         result = calibrate_dem(source, factors, measurements, args.trials, args.drops, args.seed, overrides,
-                               folder=out, progress=not args.no_progress)
+                               folder=out, progress=not args.no_progress, client=client)
         report.write_calibration(result, out, time.perf_counter() - started, info)
     for key, value in result["best"].items():
         entry = result["intervals"][key]
@@ -444,10 +454,11 @@ def cmd_calibrate_map(args):
     c_values = _sweep_values(args.range, "--range")
     if args.drops < 8:
         raise ConfigError("--drops", args.drops, "at least 8 drops per c are needed")
-    with locked_folder(args.out or f"out/calibrate-map-{config.name}", "map-calibration") as out:
+    with _cluster(args) as client, locked_folder(args.out or f"out/calibrate-map-{config.name}",
+                                                 "map-calibration") as out:
         started = time.perf_counter()
         sweep, result = calibrate_map(config.board, config.release, c_values, target, target_error, quantity,
-                                      args.drops, args.seed)
+                                      args.drops, args.seed, client)
         report.write_map_calibration(sweep, result, out, time.perf_counter() - started, source)
     for warning in result["warnings"]:
         print(f"warning: {warning}", file=sys.stderr)
@@ -473,6 +484,20 @@ def _settings(pairs):
         except tomllib.TOMLDecodeError:
             overrides[key.strip()] = value.strip()
     return overrides
+
+
+def _cluster(args):
+    """The Dask client the command's --scheduler or --workers asks for (None: embedded)."""
+    from .cluster import dask_client
+
+    return dask_client(args.scheduler, args.workers)
+
+
+def _add_cluster_options(p):
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing dask.distributed cluster, e.g. "
+                   "tcp://head:8786 (workers need galton installed, no shared storage: this process writes)")
+    p.add_argument("--workers", type=int, metavar="N", help="start a local Dask cluster of N worker processes for "
+                   "this command (default: neither, the embedded runner)")
 
 
 def cmd_preset(args):
@@ -559,6 +584,9 @@ def build_parser():
     p.add_argument("--bin-width", metavar="LENGTH", help="exit histogram bin width, e.g. 0.5cm")
     p.add_argument("--convention", choices=("standard", "reference"), default="standard",
                    help="reference: the reference study's 3-D factors (MSD/6t, VACF/3)")
+    p.add_argument("--device", choices=DEVICES, default="cpu",
+                   help="gpu: an NVIDIA GPU, one thread per drop (pip install galton[gpu]); default cpu")
+    _add_cluster_options(p)
     p.set_defaults(func=cmd_map)
 
     p = commands.add_parser("run", help="run the DEM model (the main job)",
@@ -582,6 +610,9 @@ def build_parser():
     p.add_argument("--batch-size", type=int, default=50, help="drops per parallel batch (default 50)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_analysis_options(p)
+    p.add_argument("--device", choices=DEVICES, help="gpu: an NVIDIA GPU, one thread per drop "
+                   "(pip install galton[gpu]); overrides dem.device")
+    _add_cluster_options(p)
     p.set_defaults(func=cmd_run)
 
     p = commands.add_parser("analyze", help="analyse a saved run (DEM or map) into numbers and figures",
@@ -618,6 +649,7 @@ def build_parser():
     p.add_argument("--method", choices=("morris", "sobol"), default="morris")
     p.add_argument("--samples", type=int, help="Morris trajectories (default 10) or Sobol' base sample, a "
                    "power of two (default 16)")
+    _add_cluster_options(p)
     p.set_defaults(func=cmd_study_sensitivity)
 
     p = studies.add_parser("height", help="the board at 1h, 2h, ... rows: does σ² grow as H?",
@@ -637,6 +669,7 @@ def build_parser():
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a config override, e.g. board.rows=20")
     p.add_argument("--out", help="output folder (default out/height-MODEL-NAME)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_cluster_options(p)
     p.set_defaults(func=cmd_study_height)
 
     p = studies.add_parser("convergence", help="how a finished run's answers settle with the number of drops",
@@ -680,6 +713,7 @@ def build_parser():
     _add_study_options(p, "calibrate", "trial")
     p.add_argument("--measured", required=True, metavar="MEASURED.toml", help="measured values with units")
     p.add_argument("--trials", type=int, default=40, help="DEM ensembles to evaluate (default 40)")
+    _add_cluster_options(p)
     p.set_defaults(func=cmd_calibrate_dem)
 
     p = commands.add_parser("compare", help="one table of DEM runs, map runs and measured values",
@@ -724,6 +758,7 @@ def build_parser():
     p.add_argument("--drops", type=int, default=2000, help="map drops per c (default 2000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", help="output folder (default out/calibrate-map-NAME)")
+    _add_cluster_options(p)
     p.set_defaults(func=cmd_calibrate_map)
 
     p = commands.add_parser("preset", help="print a built-in preset's TOML, or copy it to edit",

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from .dem.params import INTEGRATORS, SURFACES, DemParams, make_dem_params, make_surface
+from .dem.params import DEVICES, INTEGRATORS, SURFACES, DemParams, make_dem_params, make_surface
 from .errors import ConfigError
 from .geometry import LATTICES, Board
 from .map_model import MapParams
@@ -38,6 +38,7 @@ SCHEMA = {
         "drops": "int", "seed": "int", "density": "density", "stiffness": "stiffness", "max_overlap": "fraction",
         "overlap_reference_speed": "speed", "steps_per_collision": "int", "time_step": "time",
         "sample_interval": "time", "time_limit": "time", "integrator": ("choice", INTEGRATORS),
+        "device": ("choice", DEVICES),
     },
     "map": {"drops": "int", "seed": "int", "c": "length"},
     **{surface: {"restitution": "float", "friction": "float", "tangential_restitution": "float",

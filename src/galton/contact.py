@@ -4,6 +4,8 @@ Sign conventions: ``overlap`` δ > 0 when the bodies interpenetrate (m); the uni
 points from the obstacle into the sphere; forces are on the sphere (N).
 """
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -71,11 +73,11 @@ def spring_slider(sx, sy, sz, nx, ny, nz, ux, uy, uz, dt, k_t, mu, normal_force)
     """
     along = sx * nx + sy * ny + sz * nz
     if along != 0.0:  # the normal turned (a curved pin): turn the spring with it
-        length = np.sqrt(sx * sx + sy * sy + sz * sz)
+        length = math.sqrt(sx * sx + sy * sy + sz * sz)
         sx -= along * nx
         sy -= along * ny
         sz -= along * nz
-        projected = np.sqrt(sx * sx + sy * sy + sz * sz)
+        projected = math.sqrt(sx * sx + sy * sy + sz * sz)
         if projected > 0.0:
             scale = length / projected
             sx *= scale
@@ -86,7 +88,7 @@ def spring_slider(sx, sy, sz, nx, ny, nz, ux, uy, uz, dt, k_t, mu, normal_force)
     sy += (uy - un * ny) * dt
     sz += (uz - un * nz) * dt
     fx, fy, fz = -k_t * sx, -k_t * sy, -k_t * sz
-    magnitude = np.sqrt(fx * fx + fy * fy + fz * fz)
+    magnitude = math.sqrt(fx * fx + fy * fy + fz * fz)
     limit = mu * normal_force
     if magnitude > limit:
         scale = limit / magnitude

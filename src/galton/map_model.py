@@ -152,7 +152,7 @@ def _sin_half_turn(angle):
 @njit(cache=True, inline="always")
 def _map_step(x, shift, a, c, pitch):
     """One row: kick from the nearest pin of a row whose pins sit at shift + m p."""
-    rel = x - shift - pitch * np.floor((x - shift) / pitch + 0.5)
+    rel = x - shift - pitch * math.floor((x - shift) / pitch + 0.5)
     kick_x = c * _sin_half_turn(np.pi * rel / a)
     return x + (kick_x if abs(rel) < a else 0.0)
 
@@ -187,7 +187,7 @@ def classify_tail(tail, pitch, row_offset):
         shift = (q & 1) * row_offset * pitch
         translation = tail[q] - tail[0]
         residue = translation - shift
-        if abs(residue - pitch * np.floor(residue / pitch + 0.5)) > tol:
+        if abs(residue - pitch * math.floor(residue / pitch + 0.5)) > tol:
             continue
         periodic = True
         for j in range(q + 1, n):
@@ -196,7 +196,10 @@ def classify_tail(tail, pitch, row_offset):
                 break
         if periodic:
             return BOUNDED if abs(translation) <= tol else DRIFTING
-    if tail.max() - tail.min() < pitch:
+    low = high = tail[0]
+    for j in range(1, n):  # a loop rather than tail.min(): CUDA device code has no array reductions
+        low, high = min(low, tail[j]), max(high, tail[j])
+    if high - low < pitch:
         return BOUNDED
     travel = 0.0
     for j in range(1, n):
@@ -297,7 +300,27 @@ def check_map_memory(board, params, trajectories):
     check_memory("map.drops", params.drops, 3 * per_drop * params.drops)
 
 
-def run_map(board, release, params, trajectories=False, batch_size=1_000_000):
+def map_batch(board, release, params, start, stop, trajectories=False, device="cpu"):
+    """Drops ``start ... stop - 1`` of a map ensemble (a Dask task on a cluster).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``release_x``, ``exit_x`` (m), ``regime`` (codes) and the trajectories, shape
+        (stop - start, rows) or (0, 0).
+    """
+    count, rows = stop - start, board.rows
+    release_x, exit_x, regime = np.empty(count), np.empty(count), np.empty(count, dtype=np.int8)
+    path = np.empty((count, rows) if trajectories else (0, 0))
+    kernel = run_map_kernel
+    if device == "gpu":
+        from .map_gpu import run_map_kernel_gpu as kernel
+    kernel(params.seed, start, release.offset, rows, board.contact_distance, params.c, board.pin_pitch,
+           board.row_offset, release_x, exit_x, regime, path)
+    return release_x, exit_x, regime, path
+
+
+def run_map(board, release, params, trajectories=False, batch_size=1_000_000, device="cpu", client=None):
     """Run a map-model ensemble on a board.
 
     Parameters
@@ -309,7 +332,11 @@ def run_map(board, release, params, trajectories=False, batch_size=1_000_000):
     trajectories : bool
         Also return every drop's position after every row.
     batch_size : int
-        Drops per kernel call; results do not depend on it.
+        Drops per kernel call (per Dask task with a client); results do not depend on it.
+    device : str
+        "cpu" or "gpu" (:mod:`galton.map_gpu`).
+    client : distributed.Client, optional
+        Run the batches as tasks on this Dask cluster (see :mod:`galton.cluster`).
 
     Returns
     -------
@@ -323,11 +350,19 @@ def run_map(board, release, params, trajectories=False, batch_size=1_000_000):
     exit_x = np.empty(drops)
     regime = np.empty(drops, dtype=np.int8)
     path = np.empty((drops, rows) if trajectories else (0, 0))
-    for start in range(0, drops, batch_size):
-        stop = min(drops, start + batch_size)
-        run_map_kernel(params.seed, start, release.offset, rows, board.contact_distance, params.c,
-                       board.pin_pitch, board.row_offset, release_x[start:stop], exit_x[start:stop],
-                       regime[start:stop], path[start:stop] if trajectories else path)
+    spans = [(start, min(drops, start + batch_size)) for start in range(0, drops, batch_size)]
+    if device == "gpu" and client is None:
+        from .resources import check_gpu
+
+        check_gpu("--device")
+    from .cluster import run_points
+
+    results = ((spans[index], part) for index, part in run_points(
+        map_batch, [(board, release, params, *span, trajectories, device) for span in spans], client, "map-batch"))
+    for (start, stop), (part_release, part_exit, part_regime, part_path) in results:
+        release_x[start:stop], exit_x[start:stop], regime[start:stop] = part_release, part_exit, part_regime
+        if trajectories:
+            path[start:stop] = part_path
     data = {
         "release_x": ("drop_id", release_x, {"units": "m", "long_name": "release position from the centre line"}),
         "exit_x": ("drop_id", exit_x, {"units": "m", "long_name": "exit position from the centre line"}),

@@ -21,3 +21,20 @@ def check_memory(key, value, needed_bytes):
     if limit is not None and needed_bytes > limit:
         raise ConfigError(key, value, f"needs about {needed_bytes / 2**30:.3g} GiB of memory, more than this "
                           f"machine's {limit / 2**30:.3g} GiB to spare")
+
+
+def gpu_available():
+    """Whether a CUDA GPU (or Numba's CUDA simulator) can run the GPU kernels here."""
+    try:
+        from numba import cuda
+
+        return bool(cuda.is_available())
+    except Exception:  # no driver, no toolkit, no numba-cuda: each raises its own kind
+        return False
+
+
+def check_gpu(key="dem.device"):
+    """Refuse (ConfigError on ``key``) a GPU run where no GPU can be used."""
+    if not gpu_available():
+        raise ConfigError(key, "gpu", "no CUDA GPU is usable here (numba-cuda finds none; install galton[gpu] on a "
+                          "machine with an NVIDIA driver); run on the cpu")

@@ -9,7 +9,8 @@ monotone pieces, and the first piece that reaches f ≤ 0 is bisected. Times are
 the state given, lengths in m; every function returns ``inf`` when nothing is reached.
 """
 
-import numpy as np
+import math
+
 from numba import njit
 
 
@@ -23,14 +24,14 @@ def _quadratic_roots(a, b, c):
     """Real roots of ``a t² + b t + c`` (stable form), ascending; (count, r1, r2)."""
     if a == 0.0:
         if b == 0.0:
-            return 0, np.inf, np.inf
-        return 1, -c / b, np.inf
+            return 0, math.inf, math.inf
+        return 1, -c / b, math.inf
     discriminant = b * b - 4.0 * a * c
     if discriminant < 0.0:
-        return 0, np.inf, np.inf
-    q = -0.5 * (b + (np.sqrt(discriminant) if b >= 0.0 else -np.sqrt(discriminant)))
+        return 0, math.inf, math.inf
+    q = -0.5 * (b + (math.sqrt(discriminant) if b >= 0.0 else -math.sqrt(discriminant)))
     if q == 0.0:  # b = c = 0: a double root at 0
-        return 1, 0.0, np.inf
+        return 1, 0.0, math.inf
     r1, r2 = q / a, c / q
     return (2, r1, r2) if r1 <= r2 else (2, r2, r1)
 
@@ -79,7 +80,7 @@ def first_crossing(height, speed, acceleration):
         return r1
     if count == 2 and r2 > 0.0:
         return r2
-    return np.inf
+    return math.inf
 
 
 @njit(cache=True)
@@ -128,7 +129,7 @@ def pin_contact_time(dx, dy, vx, vy, ax, ay, reach, t_start, t_end, tolerance):
             lo, hi = _bisect(lo, hi, p0, p1, p2, p3, p4, tolerance)
             return lo
         lo = max(lo, hi)
-    return np.inf
+    return math.inf
 
 
 @njit(cache=True)
@@ -159,33 +160,33 @@ def next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance):
                                                       geometry[4])
     reach = geometry[8]
     k_low_even, k_high_even, k_low_odd, k_high_odd = geometry[9], geometry[10], geometry[11], geometry[12]
-    acceleration = np.sqrt(ax * ax + ay * ay)
+    acceleration = math.sqrt(ax * ax + ay * ay)
     t = 0.0
     while t < t_end:
-        speed = np.sqrt((vx + ax * t) ** 2 + (vy + ay * t) ** 2)
-        span = 2.0 * row_spacing / (speed + np.sqrt(speed * speed + 2.0 * acceleration * row_spacing)) \
+        speed = math.sqrt((vx + ax * t) ** 2 + (vy + ay * t) ** 2)
+        span = 2.0 * row_spacing / (speed + math.sqrt(speed * speed + 2.0 * acceleration * row_spacing)) \
             if speed + acceleration > 0.0 else t_end
         t_next = min(t + span, t_end)
         x_low, x_high = _range_of_parabola(x, vx, ax, t, t_next)
         y_low, y_high = _range_of_parabola(y, vy, ay, t, t_next)
-        first_row = max(int(np.ceil(-(y_high + reach) / row_spacing)), 0)
-        last_row = min(int(np.floor(-(y_low - reach) / row_spacing)), rows - 1)
-        best = np.inf
+        first_row = max(int(math.ceil(-(y_high + reach) / row_spacing)), 0)
+        last_row = min(int(math.floor(-(y_low - reach) / row_spacing)), rows - 1)
+        best = math.inf
         for row in range(first_row, last_row + 1):
             shift = (row & 1) * row_offset
             k_low, k_high = (k_low_odd, k_high_odd) if row & 1 else (k_low_even, k_high_even)
-            k_first = max(np.ceil((x_low - reach - centre_x) / pitch - shift), k_low)
-            k_last = min(np.floor((x_high + reach - centre_x) / pitch - shift), k_high)
+            k_first = max(math.ceil((x_low - reach - centre_x) / pitch - shift), k_low)
+            k_last = min(math.floor((x_high + reach - centre_x) / pitch - shift), k_high)
             k = k_first
             while k <= k_last:
                 hit = pin_contact_time(x - (centre_x + (k + shift) * pitch), y + row * row_spacing, vx, vy, ax, ay,
                                        reach, t, min(t_next, best), tolerance)
                 best = min(best, hit)
                 k += 1.0
-        if best < np.inf:
+        if best < math.inf:
             return best
         t = t_next
-    return np.inf
+    return math.inf
 
 
 @njit(cache=True, inline="always")

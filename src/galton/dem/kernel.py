@@ -9,6 +9,8 @@ contact slot). Contact slots: 0, 1 pins (by row parity), 2 back plate, 3 cover p
 takes its material from the surface table (rows: pins, back plate, cover plate, walls).
 """
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -68,8 +70,8 @@ def _contact_free_steps(pin_gap, left_gap, right_gap, back_gap, cover_gap, vx, v
     gap = min(pin_gap, left_gap, right_gap, back_gap, cover_gap)
     if gap <= 0.0:
         return 0
-    speed = np.sqrt(vx * vx + vy * vy + vz * vz) + gravity * dt
-    reach_time = 2.0 * gap / (speed + np.sqrt(speed * speed + 2.0 * gravity * gap)) if speed + gravity > 0.0 \
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz) + gravity * dt
+    reach_time = 2.0 * gap / (speed + math.sqrt(speed * speed + 2.0 * gravity * gap)) if speed + gravity > 0.0 \
         else max_steps * dt
     steps = min(reach_time, max_steps * dt) / dt - 1.0
     return int(steps) if steps > 0.0 else 0
@@ -108,8 +110,11 @@ def _fly(steps, dt, x, y, z, vx, vy, vz, wx, wy, wz, ax, ay, az, history, sample
 
 @njit(cache=True)
 def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
-                  hybrid, history):
+                  hybrid, history, max_overlap, spring, pin_id, final):
     """Integrate one drop from ``initial`` until it exits below ``exit_y`` or ``max_steps``.
+
+    It allocates nothing (the caller hands it scratch and output arrays), so the CPU kernel
+    and the GPU kernel (:mod:`galton.dem.gpu`, one thread per drop) both call it.
 
     Parameters
     ----------
@@ -142,13 +147,17 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         of steps (samples and residence times are whole steps), so the two differ only by
         rounding, which the chaotic flight then amplifies.
     history : ndarray, shape (max_samples, 9), float32
-        Filled with the state at t = 0, s dt, 2 s dt, ... up to the end of the drop.
+        Filled with the state at t = 0, s dt, 2 s dt, ... up to the end of the drop, NaN
+        after it.
+    max_overlap, spring, pin_id : ndarray, shapes (6,), (6, 3) float, (2,) int64
+        Scratch: each contact slot's δ_max and tangential spring, the pin each pin slot touches.
+    final : ndarray, shape (9,)
+        Receives the final state.
 
     Returns
     -------
-    (ndarray, int, int, int, int, bool)
-        Final state, steps taken, samples written, pin contacts, side-wall contacts, whether
-        it exited.
+    (int, int, int, int, bool)
+        Steps taken, samples written, pin contacts, side-wall contacts, whether it exited.
     """
     row_spacing, pitch, row_offset, rows, centre_x = (geometry[0], geometry[1], geometry[2], int(geometry[3]),
                                                       geometry[4])
@@ -158,13 +167,14 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     gravity_x, gravity_y, gravity_z = mass * material[3], mass * material[4], mass * material[5]
     inverse_spacing, inverse_pitch, reach2 = 1.0 / row_spacing, 1.0 / pitch, reach * reach
     half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
-    gravity = np.sqrt(material[3] ** 2 + material[4] ** 2 + material[5] ** 2)
+    gravity = math.sqrt(material[3] ** 2 + material[4] ** 2 + material[5] ** 2)
 
     x, y, z, vx, vy, vz, wx, wy, wz = (initial[0], initial[1], initial[2], initial[3], initial[4], initial[5],
                                        initial[6], initial[7], initial[8])
-    max_overlap = np.zeros(N_SLOTS)
-    spring = np.zeros((N_SLOTS, 3))
-    pin_id = np.full(2, -1, dtype=np.int64)
+    for slot in range(N_SLOTS):
+        max_overlap[slot] = 0.0
+        spring[slot, 0] = spring[slot, 1] = spring[slot, 2] = 0.0
+    pin_id[0] = pin_id[1] = -1
     max_samples = history.shape[0]
     samples = 0
     step = 0
@@ -204,7 +214,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         # Forces at the new position, with the half-step velocity.
         fx, fy, fz = gravity_x, gravity_y, gravity_z
         tx = ty = tz = 0.0
-        above = int(np.floor(-y * inverse_spacing))
+        above = int(math.floor(-y * inverse_spacing))
         across = (x - centre_x) * inverse_pitch
         # Squared distance to the nearest pin that could be near: rows other than these two
         # are at least a row spacing away vertically.
@@ -218,7 +228,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
             row_nearest2 = dy * dy  # no pin of this row can be nearer than its line
             if 0 <= row < rows:
                 shift = slot * row_offset
-                k = np.floor(across - shift + 0.5)  # nearest pin of the row, as a float
+                k = math.floor(across - shift + 0.5)  # nearest pin of the row, as a float
                 if (k_low_odd <= k <= k_high_odd) if slot else (k_low_even <= k <= k_high_even):
                     dx = x - (centre_x + (k + shift) * pitch)
                     distance2 = dx * dx + dy * dy
@@ -226,7 +236,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                     if distance2 < reach2:
                         touching = True
                         in_contact = True
-                        distance = np.sqrt(distance2)
+                        distance = math.sqrt(distance2)
                         this_pin = row * _PIN_ID_STRIDE + int(k)
                         if pin_id[slot] != this_pin:
                             _release(slot, max_overlap, spring)
@@ -260,7 +270,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
             else:
                 _release(slot, max_overlap, spring)
         if skip_free_flight and not hybrid and not in_contact:
-            free_steps = _contact_free_steps(np.sqrt(nearest2) - reach, x - radius, width - radius - x, z - radius,
+            free_steps = _contact_free_steps(math.sqrt(nearest2) - reach, x - radius, width - radius - x, z - radius,
                                              plate_gap - radius - z, vx, vy, vz, gravity, dt, max_steps)
         if first:
             first = False
@@ -278,8 +288,12 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                     jump, dt, x, y, z, vx, vy, vz, wx, wy, wz, material[3], material[4], material[5], history,
                     samples, until_sample, steps_per_sample)
                 step += jump
-    final = np.array([x, y, z, vx, vy, vz, wx, wy, wz])
-    return final, step, samples, pin_contacts, wall_contacts, exited
+    final[0], final[1], final[2], final[3], final[4], final[5] = x, y, z, vx, vy, vz
+    final[6], final[7], final[8] = wx, wy, wz
+    for sample in range(samples, max_samples):
+        for k in range(9):
+            history[sample, k] = math.nan
+    return step, samples, pin_contacts, wall_contacts, exited
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -292,11 +306,11 @@ def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, m
     its initial state alone, never on the thread or the batch that ran it.
     """
     for i in prange(initial.shape[0]):
-        state, n_steps, n_samples, n_pins, n_walls, out = simulate_drop(initial[i], geometry, material, surface, dt,
-                                                               steps_per_sample, max_steps, exit_y, skip_free_flight,
-                                                               hybrid, history[i])
-        history[i, n_samples:, :] = np.nan
-        final_state[i] = state
+        max_overlap, spring, pin_id = np.empty(N_SLOTS), np.empty((N_SLOTS, 3)), np.empty(2, dtype=np.int64)
+        n_steps, n_samples, n_pins, n_walls, out = simulate_drop(initial[i], geometry, material, surface, dt,
+                                                                 steps_per_sample, max_steps, exit_y, skip_free_flight,
+                                                                 hybrid, history[i], max_overlap, spring, pin_id,
+                                                                 final_state[i])
         steps[i] = n_steps
         samples[i] = n_samples
         pin_contacts[i] = n_pins

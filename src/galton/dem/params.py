@@ -19,6 +19,10 @@ MIN_UNLOADING_STEPS = 2
 #: free flight to its next contact, found exactly, and steps only through contacts.
 INTEGRATORS = ("fixed", "hybrid")
 
+#: Where the kernel runs: the CPU cores (Numba, parallel over drops) or an NVIDIA GPU
+#: (numba-cuda, one thread per drop).
+DEVICES = ("cpu", "gpu")
+
 #: The surfaces a sphere can touch, each with its own material; the kernel's surface table
 #: has one row per surface, in this order.
 SURFACES = ("pins", "back_plate", "cover_plate", "walls")
@@ -97,6 +101,8 @@ class DemParams:
         as not exited.
     integrator : str
         One of :data:`INTEGRATORS`.
+    device : str
+        One of :data:`DEVICES`.
     """
 
     mass: float
@@ -109,6 +115,7 @@ class DemParams:
     sample_interval: float
     time_limit: float
     integrator: str = "hybrid"
+    device: str = "cpu"
 
     @property
     def surfaces(self):
@@ -155,7 +162,7 @@ def sphere_mass(diameter, density):
 
 def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None, max_overlap=0.005,
                     overlap_reference_speed=1.0, steps_per_collision=20, time_step=None, sample_interval=1e-3,
-                    time_limit=30.0, integrator="hybrid"):
+                    time_limit=30.0, integrator="hybrid", device="cpu"):
     """Resolve user-level DEM settings into :class:`DemParams`.
 
     K1 is either given (``stiffness``, N/m) or follows from the largest allowed overlap: a
@@ -178,6 +185,8 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
     """
     if integrator not in INTEGRATORS:
         raise ConfigError("dem.integrator", integrator, f"must be one of {', '.join(INTEGRATORS)}")
+    if device not in DEVICES:
+        raise ConfigError("dem.device", device, f"must be one of {', '.join(DEVICES)}")
     _positive("dem.density", density, "kg/m^3")
     _positive("dem.sample_interval", sample_interval, "s")
     _positive("dem.time_limit", time_limit, "s")
@@ -227,7 +236,7 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
                           f"shorter than the time step {time_step:.3g} s")
     time_step = sample_interval / np.ceil(sample_interval / time_step - 1e-9)
     return DemParams(mass, float(stiffness), *(surfaces[name] for name in SURFACES), float(time_step),
-                     float(sample_interval), float(time_limit), integrator)
+                     float(sample_interval), float(time_limit), integrator, device)
 
 
 def _positive(key, value, unit):

@@ -6,6 +6,7 @@ the same whatever the batch size, the thread count, or how often it was interrup
 
 import dataclasses
 import signal
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -71,7 +72,7 @@ def initial_states(board, release, seed, first_drop, count):
 
 
 def simulate(board, params, initial, gravity=None, time_limit=None, histories=True, skip_free_flight=True,
-             integrator=None):
+             integrator=None, device=None):
     """Run the kernel on given initial states (one batch, in memory).
 
     Parameters
@@ -92,6 +93,8 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
         Only the fixed-step integrator uses it.
     integrator : str, optional
         Override of ``params.integrator`` ("fixed" or "hybrid").
+    device : str, optional
+        Override of ``params.device`` ("cpu" or "gpu"; see :mod:`galton.dem.gpu`).
 
     Returns
     -------
@@ -114,10 +117,20 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
         "wall_contacts": np.empty(n, dtype=np.int64),
         "exited": np.empty(n, dtype=np.bool_),
     }
+    hybrid = (integrator or params.integrator) == "hybrid"
+    if (device or params.device) == "gpu":
+        from ..resources import check_gpu
+
+        check_gpu()
+        from .gpu import simulate_drops_gpu
+
+        simulate_drops_gpu(initial, geometry, material, surface, params.time_step, params.steps_per_sample, max_steps,
+                           exit_y, hybrid, out)
+        return out
     previous = numba.set_parallel_chunksize(1)  # drops differ in length: hand them out one by one
     try:
         simulate_drops(initial, geometry, material, surface, params.time_step, params.steps_per_sample, max_steps, exit_y,
-                       skip_free_flight, (integrator or params.integrator) == "hybrid", out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
+                       skip_free_flight, hybrid, out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
                        out["wall_contacts"], out["exited"])
     finally:
         numba.set_parallel_chunksize(previous)
@@ -178,6 +191,8 @@ class _Interrupt:
         self.enabled = enabled
 
     def __enter__(self):
+        # Only the main thread may take signals; run from another thread, Ctrl-C is the caller's.
+        self.enabled = self.enabled and threading.current_thread() is threading.main_thread()
         if self.enabled:
             self._previous = signal.signal(signal.SIGINT, self._handle)
         return self
@@ -201,8 +216,55 @@ class RunInterrupted(Exception):
                          "run the same command again with --resume to complete it")
 
 
+def compute_batch(board, params, release, seed, start, stop, histories=True):
+    """Drops ``start ... stop - 1`` of an ensemble, run and packed as one batch (a Dask task
+    on a cluster; a step of the loop otherwise).
+
+    Returns
+    -------
+    xarray.Dataset
+        The batch's per-drop results and histories (dims drop_id, sample), with each drop's
+        share of the kernel's wall time in ``compute_time`` (s).
+    """
+    initial = initial_states(board, release, seed, start, stop - start)
+    started = time.perf_counter()
+    result = simulate(board, params, initial, histories=histories)
+    return _batch_dataset(board, params, start, initial, result, time.perf_counter() - started)
+
+
+def _batches(config, seed, spans, histories, client, interrupt):
+    """Yield each (start, batch) of ``spans`` as it is computed: in order here, or in the
+    order a Dask cluster finishes them, a few per worker in flight. After an interrupt no
+    batch is started; those in flight still arrive."""
+    board, params, release = config.board, config.dem, config.release
+    if client is None:
+        for start, stop in spans:
+            if interrupt.requested:
+                return
+            yield start, compute_batch(board, params, release, seed, start, stop, histories)
+        return
+    from distributed import as_completed
+
+    from ..cluster import TASK_RETRIES, unique_key
+
+    queue = list(spans)
+    in_flight = 2 * max(1, len(client.nthreads()))
+
+    def submit(span):
+        return client.submit(compute_batch, board, params, release, seed, *span, histories, retries=TASK_RETRIES,
+                             key=unique_key("dem-batch", span[0]))
+
+    running = as_completed([submit(queue.pop(0)) for _ in range(min(in_flight, len(queue)))], loop=client.loop)
+    for future in running:
+        batch = future.result()
+        future.release()
+        if queue and not interrupt.requested:
+            running.add(submit(queue.pop(0)))
+        yield int(batch.drop_id[0]), batch
+
+
 def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=50, progress=False,
-            histories=True):
+            histories=True, client=None):
     """Run a DEM ensemble (the project's main job).
 
     Parameters
@@ -223,6 +285,9 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         Show a progress bar (drops done, ETA) on stderr.
     histories : bool
         Record the sampled time histories.
+    client : distributed.Client, optional
+        Run the batches as tasks on this Dask cluster (see :mod:`galton.cluster`); this
+        process writes the store. The ensemble is the same drop for drop.
 
     Returns
     -------
@@ -249,7 +314,11 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     if batch_size < 1:
         raise ConfigError("--batch-size", batch_size, "must be positive")
     check_ensemble_memory(drops)
-    board, params = config.board, config.dem
+    params = config.dem
+    if params.device == "gpu" and client is None:  # on a cluster, the workers' GPUs count
+        from ..resources import check_gpu
+
+        check_gpu()
     max_samples = params.max_samples if histories else 1
     attrs = ensemble_attrs(config, drops, seed)
     starts = list(range(0, drops, batch_size))
@@ -261,22 +330,16 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         else:  # made whole under a temporary name: a kill mid-creation leaves no half store
             with atomic_output(store) as temporary:
                 _create_store(temporary, drops, max_samples, batch_size, attrs, params.sample_interval)
+    spans = [(start, min(drops, start + batch_size)) for start in starts
+             if not done[start:min(drops, start + batch_size)].all()]
     pieces = []
     bar = _progress_bar(drops, int(done.sum()), progress)
     started = time.perf_counter()
     # One writer thread stores batch k while the kernel (which releases the GIL) runs k + 1.
     with _Interrupt(enabled=store is not None) as interrupt, ThreadPoolExecutor(max_workers=1) as writer:
         pending = None
-        for start in starts:
-            stop = min(drops, start + batch_size)
-            if done[start:stop].all():
-                continue
-            if interrupt.requested:
-                break
-            initial = initial_states(board, config.release, seed, start, stop - start)
-            batch_started = time.perf_counter()
-            result = simulate(board, params, initial, histories=histories)
-            batch = _batch_dataset(board, params, start, initial, result, time.perf_counter() - batch_started)
+        for start, batch in _batches(config, seed, spans, histories, client, interrupt):
+            stop = start + batch.sizes["drop_id"]
             if store is None:
                 pieces.append(batch)
                 done[start:stop] = True
@@ -293,7 +356,7 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     bar.close()
     wall = time.perf_counter() - started
     if store is None:
-        ds = xr.concat(pieces, dim="drop_id")
+        ds = xr.concat(sorted(pieces, key=lambda piece: int(piece.drop_id[0])), dim="drop_id")
         longest = int(ds.n_samples.max())
         ds = ds.isel(sample=slice(0, longest))
         ds = ds.assign_coords(time=("sample", np.arange(ds.sizes["sample"]) * params.sample_interval, {"units": "s"}))

@@ -34,7 +34,7 @@ DEGENERATE_CORRELATION = 0.8
 
 
 def calibrate_dem(source, factors, measurements, trials=40, drops=100, seed=0, overrides=None, folder=None,
-                  progress=False):
+                  progress=False, client=None):
     """Find the parameters that reproduce measured quantities.
 
     Parameters
@@ -55,6 +55,9 @@ def calibrate_dem(source, factors, measurements, trials=40, drops=100, seed=0, o
         Where the trial journal is kept (resumable); in memory without it.
     progress : bool
         A progress bar on stderr.
+    client : distributed.Client, optional
+        Run each trial's ensemble batches on this Dask cluster (the trials themselves are
+        sequential: each is chosen from those before it).
 
     Returns
     -------
@@ -88,7 +91,7 @@ def calibrate_dem(source, factors, measurements, trials=40, drops=100, seed=0, o
     def objective(trial):
         point = {f.key: trial.suggest_float(f.key, f.low, f.high) for f in factors}
         config = load_config(source, {**(overrides or {}), **{f.key: f.setting(point[f.key]) for f in factors}})
-        values, errors = dem_observables(config, drops, seed)
+        values, errors = dem_observables(config, drops, seed, client)
         trial.set_user_attr("values", {m.key: _finite(values[m.key]) for m in measurements})
         trial.set_user_attr("errors", {m.key: _finite(errors[m.key]) for m in measurements})
         return _chi2(measurements, values, errors)

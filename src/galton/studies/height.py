@@ -56,7 +56,7 @@ def height_configs(source, multiples, overrides=None):
     return base, configs
 
 
-def height_study(source, model, multiples, drops, seed=0, overrides=None, folder=None, progress=False):
+def height_study(source, model, multiples, drops, seed=0, overrides=None, folder=None, progress=False, client=None):
     """Run one ensemble per height and measure how the exit spread grows with height.
 
     Parameters
@@ -72,6 +72,8 @@ def height_study(source, model, multiples, drops, seed=0, overrides=None, folder
         Where each height's result is saved as it finishes (``height_K.json``); a study run
         again into it reuses them.
     progress : bool
+    client : distributed.Client, optional
+        Run the heights as tasks on this Dask cluster (see :mod:`galton.cluster`).
 
     Returns
     -------
@@ -89,19 +91,24 @@ def height_study(source, model, multiples, drops, seed=0, overrides=None, folder
             "base": base.settings}
     if folder is not None:
         claim_study_folder(folder, plan, "height_plan.json")
-    results = []
     from tqdm import tqdm
 
-    for k in tqdm(multiples, desc="heights", disable=not progress):
+    from ..cluster import run_points
+
+    results = {}
+    for k in multiples:
         saved = None if folder is None else folder / f"height_{k}.json"
         if saved is not None and saved.exists():
-            results.append(json.loads(saved.read_text()))
-            continue
-        result = _one_height(configs[k], model, drops, seed, k)
-        if saved is not None:
-            write_text_atomic(saved, json.dumps(result))
-        results.append(result)
-    return _dataset(results, model, drops, seed)
+            results[k] = json.loads(saved.read_text())
+    remaining = [k for k in multiples if k not in results]
+    with tqdm(total=len(multiples), initial=len(results), desc="heights", disable=not progress) as bar:
+        for index, result in run_points(_one_height, [(configs[k], model, drops, seed, k) for k in remaining], client,
+                                        "height"):
+            if folder is not None:  # saved as it finishes: a study cut short keeps it
+                write_text_atomic(folder / f"height_{remaining[index]}.json", json.dumps(result))
+            results[remaining[index]] = result
+            bar.update()
+    return _dataset([results[k] for k in multiples], model, drops, seed)
 
 
 def _one_height(config, model, drops, seed, multiple):

@@ -51,7 +51,7 @@ def matching_windows(c, z):
     return windows
 
 
-def calibrate_map(board, release, c_values, target, target_error, quantity, drops, seed=0):
+def calibrate_map(board, release, c_values, target, target_error, quantity, drops, seed=0, client=None):
     """Scan c and find where the map reproduces the target.
 
     Parameters
@@ -74,7 +74,7 @@ def calibrate_map(board, release, c_values, target, target_error, quantity, drop
         ``reason`` and ``warnings``.
     """
     variable, error_variable, _, _ = TARGETS[quantity]
-    sweep = c_sweep(board, release, c_values, drops, seed)
+    sweep = c_sweep(board, release, c_values, drops, seed, client)
     value, error = sweep[variable].values, sweep[error_variable].values
     z = (value - target) / np.sqrt(error**2 + target_error**2)
     sweep["z"] = ("c", z, {"long_name": "(map - target) / combined standard error"})

@@ -21,7 +21,7 @@ OBSERVABLES = {
 }
 
 
-def dem_observables(config, drops, seed):
+def dem_observables(config, drops, seed, client=None):
     """Run a DEM ensemble (no histories) and measure every :data:`OBSERVABLES` entry.
 
     Parameters
@@ -30,6 +30,8 @@ def dem_observables(config, drops, seed):
     drops, seed : int
         Ensemble size and seed; one seed for every point of a study (common random numbers),
         so that differences between points come from the parameters, not the release noise.
+    client : distributed.Client, optional
+        Run the ensemble's batches on this Dask cluster.
 
     Returns
     -------
@@ -37,7 +39,7 @@ def dem_observables(config, drops, seed):
         Values (SI, keys of :data:`OBSERVABLES`; NaN where fewer than 8 drops exited) and
         their standard errors (same keys). The error of σ is σ / sqrt(2 (n - 1)).
     """
-    ds = run_dem(config, drops=drops, seed=seed, histories=False)
+    ds = run_dem(config, drops=drops, seed=seed, histories=False, client=client)
     summary, _ = analyze(ds.drop_vars(list(STATE)))
     values, errors = {}, {}
     n = summary.get("exited", 0)

@@ -42,7 +42,7 @@ def sample_points(factors, method, samples, seed):
 
 
 def run_sensitivity(source, factors, method="morris", samples=10, drops=50, seed=0, overrides=None, folder=None,
-                    progress=False):
+                    progress=False, client=None):
     """Evaluate the DEM at every sample point and compute the sensitivity indices.
 
     Parameters
@@ -62,6 +62,8 @@ def run_sensitivity(source, factors, method="morris", samples=10, drops=50, seed
         point) are kept; an existing plan is resumed if it is the same study, refused if not.
     progress : bool
         A progress bar on stderr.
+    client : distributed.Client, optional
+        Run the points as tasks on this Dask cluster (see :mod:`galton.cluster`).
 
     Returns
     -------
@@ -80,17 +82,27 @@ def run_sensitivity(source, factors, method="morris", samples=10, drops=50, seed
     outputs = np.full((len(points), len(OBSERVABLES)), np.nan)
     from tqdm import tqdm
 
+    from ..cluster import run_points
+
+    remaining = [index for index in range(len(points)) if index not in done]
+    arguments = [(source, {**(overrides or {}), **{f.key: f.setting(v) for f, v in zip(factors, points[index])}},
+                  drops, seed) for index in remaining]
     with tqdm(total=len(points), initial=len(done), unit="point", desc="sensitivity", disable=not progress) as bar:
-        for index, point in enumerate(points):
-            if index not in done:
-                settings = {**(overrides or {}), **{f.key: f.setting(v) for f, v in zip(factors, point)}}
-                values, _ = dem_observables(load_config(source, settings), drops, seed)
-                done[index] = [values[key] for key in OBSERVABLES]
-                if folder is not None:
-                    _append(folder / "evaluations.jsonl", {"point": index, "outputs": done[index]})
-                bar.update()
-            outputs[index] = done[index]
+        for position, values in run_points(_point_outputs, arguments, client, "sensitivity-point"):
+            index = remaining[position]
+            done[index] = values
+            if folder is not None:  # one line per finished point, in the order they finish
+                _append(folder / "evaluations.jsonl", {"point": index, "outputs": values})
+            bar.update()
+    for index in range(len(points)):
+        outputs[index] = done[index]
     return _indices(factors, method, points, outputs, seed)
+
+
+def _point_outputs(source, settings, drops, seed):
+    """Every observable (SI, in :data:`OBSERVABLES` order) of one point's DEM ensemble."""
+    values, _ = dem_observables(load_config(source, settings), drops, seed)
+    return [values[key] for key in OBSERVABLES]
 
 
 def check_study(source, factors, method, samples, drops, overrides=None):

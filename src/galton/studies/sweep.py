@@ -7,7 +7,7 @@ from ..analysis.dispersion import radial_dispersion
 from ..map_model import REGIMES, MapParams, diffusive_bound, run_map
 
 
-def c_sweep(board, release, c_values, drops, seed=0):
+def c_sweep(board, release, c_values, drops, seed=0, client=None):
     """Map ensembles over a range of kick amplitudes.
 
     Parameters
@@ -16,6 +16,8 @@ def c_sweep(board, release, c_values, drops, seed=0):
     c_values : array_like
         Kick amplitudes (m).
     drops, seed : int
+    client : distributed.Client, optional
+        Run the c values as tasks on this Dask cluster (see :mod:`galton.cluster`).
 
     Returns
     -------
@@ -25,29 +27,36 @@ def c_sweep(board, release, c_values, drops, seed=0):
         and ``fraction_<regime>``; the attribute ``c_bound_m`` is the diffusive bound, and
         ``skipped`` says what could not be computed (NaN in the data) and why.
     """
+    from ..cluster import run_points
+
     c_values = np.asarray(c_values, dtype=float)
-    rows = {name: [] for name in ("exit_mean", "exit_std", "exit_std_stderr", "radial_slope", "radial_slope_stderr",
-                                  *(f"fraction_{r}" for r in REGIMES))}
-    skipped = set()
-    for c in c_values:
-        ds = run_map(board, release, MapParams(c=float(c), drops=drops, seed=seed))
-        displacement = (ds.exit_x - ds.release_x).values
-        rows["exit_mean"].append(displacement.mean())
-        sigma = displacement.std(ddof=1) if drops > 1 else np.nan
-        rows["exit_std"].append(sigma)
-        rows["exit_std_stderr"].append(sigma / np.sqrt(2 * (drops - 1)) if drops > 1 else np.nan)
-        try:
-            radial = radial_dispersion(displacement)
-            rows["radial_slope"].append(radial.slope)
-            rows["radial_slope_stderr"].append(radial.slope_stderr)
-        except ValueError as exc:  # too few drops, or no spread at this c: NaN, and said why
-            rows["radial_slope"].append(np.nan)
-            rows["radial_slope_stderr"].append(np.nan)
-            skipped.add(f"radial slope: {exc}")
-        for code, name in enumerate(REGIMES):
-            rows[f"fraction_{name}"].append(np.mean(ds.regime.values == code))
+    points = [None] * len(c_values)
+    for index, point in run_points(sweep_point, [(board, release, float(c), drops, seed) for c in c_values], client,
+                                   "c-sweep"):
+        points[index] = point
+    skipped = {point.pop("skipped") for point in points} - {""}
     units = {"exit_mean": "m", "exit_std": "m", "exit_std_stderr": "m", "radial_slope": "m2", "radial_slope_stderr": "m2"}
-    return xr.Dataset({k: ("c", np.array(v), {"units": units.get(k, "1")}) for k, v in rows.items()},
+    return xr.Dataset({k: ("c", np.array([point[k] for point in points]), {"units": units.get(k, "1")})
+                       for k in points[0]},
                       coords={"c": ("c", c_values, {"units": "m"})},
                       attrs={"c_bound_m": diffusive_bound(board.contact_distance, board.pin_pitch),
                              "drops": drops, "seed": seed, "rows": board.rows, "skipped": "; ".join(sorted(skipped))})
+
+
+def sweep_point(board, release, c, drops, seed):
+    """One c of the sweep: the exit spread, the radial slope and the regime fractions of a
+    map ensemble (dict; ``skipped`` says what could not be computed, or is empty)."""
+    ds = run_map(board, release, MapParams(c=c, drops=drops, seed=seed))
+    displacement = (ds.exit_x - ds.release_x).values
+    sigma = displacement.std(ddof=1) if drops > 1 else np.nan
+    point = {"exit_mean": displacement.mean(), "exit_std": sigma,
+             "exit_std_stderr": sigma / np.sqrt(2 * (drops - 1)) if drops > 1 else np.nan, "skipped": ""}
+    try:
+        radial = radial_dispersion(displacement)
+        point["radial_slope"], point["radial_slope_stderr"] = radial.slope, radial.slope_stderr
+    except ValueError as exc:  # too few drops, or no spread at this c: NaN, and said why
+        point["radial_slope"] = point["radial_slope_stderr"] = np.nan
+        point["skipped"] = f"radial slope: {exc}"
+    for code, name in enumerate(REGIMES):
+        point[f"fraction_{name}"] = np.mean(ds.regime.values == code)
+    return point
