@@ -177,3 +177,17 @@ def test_binned_density_estimate_matches_scipys_kde(n):
     reference = stats.gaussian_kde(x)
     assert bandwidth == pytest.approx(reference.factor * np.std(x, ddof=1))
     assert np.max(np.abs(density - reference(grid))) < 0.01 * density.max()
+
+
+def test_bootstrap_means_are_the_nan_means_of_the_resampled_trajectories():
+    from galton.analysis.diffusion import _bootstrap_means, _bootstrap_rows
+
+    rng = np.random.default_rng(1)
+    per = rng.normal(size=(300, 50))
+    per[rng.random(per.shape) < 0.3] = np.nan  # ended trajectories
+    per[:, -1] = np.nan  # a lag no trajectory reaches
+    with np.errstate(invalid="ignore"), pytest.warns(RuntimeWarning):
+        direct = np.array([np.nanmean(per[rows], axis=0) for rows in _bootstrap_rows(len(per), 5)])
+    weighted = _bootstrap_means(per, 5)
+    np.testing.assert_array_equal(np.isnan(weighted), np.isnan(direct))
+    np.testing.assert_allclose(weighted, direct, rtol=1e-12, atol=1e-15)

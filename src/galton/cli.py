@@ -57,11 +57,15 @@ def cmd_map(args):
     config = load_config(_source(args), overrides)
     board, release, params = config.board, config.release, config.map
     analysis = _analysis_options(args, rows=True)
+    if args.device == "gpu" and args.scheduler is None and args.workers is None:
+        from .resources import check_gpu
+
+        check_gpu("--device")
     if args.sweep:
         c_values = _sweep_values(args.sweep)
         with _cluster(args) as client, locked_folder(args.out or f"out/map-{config.name}", "sweep") as out:
             started = time.perf_counter()
-            sweep = c_sweep(board, release, c_values, params.drops, params.seed, client)
+            sweep = c_sweep(board, release, c_values, params.drops, params.seed, client, args.device)
             report.write_sweep(sweep, out, wall_time=time.perf_counter() - started)
         print(f"c sweep: {len(sweep.c)} values x {params.drops} drops; "
               f"diffusive bound c = {sweep.attrs['c_bound_m'] / 0.0254:.4f} in; wrote {out}")
@@ -70,10 +74,6 @@ def cmd_map(args):
 
     keep = {"yes": True, "no": False}.get(args.trajectories, params.drops * board.rows <= AUTO_TRAJECTORY_VALUES)
     check_map_memory(board, params, keep)
-    if args.device == "gpu":
-        from .resources import check_gpu
-
-        check_gpu("--device")
     with _cluster(args) as client, locked_folder(args.out or f"out/map-{config.name}", "map") as out:
         return _map_run(config, analysis, out, keep, args.tables, args.device, client)
 

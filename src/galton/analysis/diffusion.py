@@ -112,13 +112,27 @@ def _bootstrap_rows(n, seed=0, samples=BOOTSTRAP_SAMPLES):
     return rng.integers(0, n, size=(samples, n))
 
 
+def _bootstrap_means(per_trajectory, seed):
+    """NaN-ignoring means over trajectories (rows) of each bootstrap resample, shape
+    (resamples, columns): ``np.nanmean(per_trajectory[rows], axis=0)`` for each row set of
+    :func:`_bootstrap_rows`, as two matrix products with each resample's draw counts (a
+    trajectory drawn k times weighs k), instead of a copy of the data per resample."""
+    n = len(per_trajectory)
+    rows = _bootstrap_rows(n, seed)
+    counts = np.zeros((len(rows), n))
+    np.add.at(counts, (np.arange(len(rows))[:, None], rows), 1.0)
+    finite = np.isfinite(per_trajectory)
+    totals = counts @ np.where(finite, per_trajectory, 0.0)
+    alive = counts @ finite.astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(alive > 0, totals / alive, np.nan)
+
+
 def _bootstrap_slopes(per_trajectory, lag, seed):
     """Slopes of the trajectory-averaged curve against ``lag`` over bootstrap resamples of
     the trajectories (rows of ``per_trajectory``; NaN where a trajectory has ended)."""
     slopes = []
-    for rows in _bootstrap_rows(len(per_trajectory), seed):
-        with np.errstate(invalid="ignore"):
-            sample = np.nanmean(per_trajectory[rows], axis=0)
+    for sample in _bootstrap_means(per_trajectory, seed):
         ok = np.isfinite(sample)
         if ok.sum() >= 2:
             slopes.append(np.polyfit(lag[ok], sample[ok], 1)[0])
@@ -300,13 +314,7 @@ def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=N
         return area / vacf_factor, area / curve[0]
 
     diffusion, correlation_time = integrals(mean)
-    boot = []
-    window_per = per[:, span]
-    for rows in _bootstrap_rows(len(per), seed):
-        with np.errstate(invalid="ignore"):
-            sample = np.nanmean(window_per[rows], axis=0)
-        if np.all(np.isfinite(sample)):
-            boot.append(integrals(sample))
+    boot = [integrals(sample) for sample in _bootstrap_means(per[:, span], seed) if np.all(np.isfinite(sample))]
     boot = np.array(boot).reshape(-1, 2)
     return VacfResult(lag, mean, stderr, running, float(lag[cutoff_index]), float(diffusion),
                       float(np.std(boot[:, 0], ddof=1)), float(correlation_time), float(np.std(boot[:, 1], ddof=1)))

@@ -7,7 +7,7 @@ from ..analysis.dispersion import radial_dispersion
 from ..map_model import REGIMES, MapParams, diffusive_bound, run_map
 
 
-def c_sweep(board, release, c_values, drops, seed=0, client=None):
+def c_sweep(board, release, c_values, drops, seed=0, client=None, device="cpu"):
     """Map ensembles over a range of kick amplitudes.
 
     Parameters
@@ -18,6 +18,8 @@ def c_sweep(board, release, c_values, drops, seed=0, client=None):
     drops, seed : int
     client : distributed.Client, optional
         Run the c values as tasks on this Dask cluster (see :mod:`galton.cluster`).
+    device : str
+        "cpu" or "gpu" (:mod:`galton.map_gpu`).
 
     Returns
     -------
@@ -31,8 +33,8 @@ def c_sweep(board, release, c_values, drops, seed=0, client=None):
 
     c_values = np.asarray(c_values, dtype=float)
     points = [None] * len(c_values)
-    for index, point in run_points(sweep_point, [(board, release, float(c), drops, seed) for c in c_values], client,
-                                   "c-sweep"):
+    arguments = [(board, release, float(c), drops, seed, device) for c in c_values]
+    for index, point in run_points(sweep_point, arguments, client, "c-sweep"):
         points[index] = point
     skipped = {point.pop("skipped") for point in points} - {""}
     units = {"exit_mean": "m", "exit_std": "m", "exit_std_stderr": "m", "radial_slope": "m2", "radial_slope_stderr": "m2"}
@@ -43,10 +45,10 @@ def c_sweep(board, release, c_values, drops, seed=0, client=None):
                              "drops": drops, "seed": seed, "rows": board.rows, "skipped": "; ".join(sorted(skipped))})
 
 
-def sweep_point(board, release, c, drops, seed):
+def sweep_point(board, release, c, drops, seed, device="cpu"):
     """One c of the sweep: the exit spread, the radial slope and the regime fractions of a
     map ensemble (dict; ``skipped`` says what could not be computed, or is empty)."""
-    ds = run_map(board, release, MapParams(c=c, drops=drops, seed=seed))
+    ds = run_map(board, release, MapParams(c=c, drops=drops, seed=seed), device=device)
     displacement = (ds.exit_x - ds.release_x).values
     sigma = displacement.std(ddof=1) if drops > 1 else np.nan
     point = {"exit_mean": displacement.mean(), "exit_std": sigma,
