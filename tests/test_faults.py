@@ -103,3 +103,17 @@ def test_an_interrupted_write_leaves_the_old_file_and_no_leftover(tmp_path):
     left.write_text("half")
     with locked_folder(tmp_path, key="RUN_DIR"):
         assert not left.exists()
+
+
+def test_ctrl_c_that_lands_in_a_callback_reaches_the_command():
+    # A SIGINT while importlib cleans a module lock is raised inside a weakref callback,
+    # where Python can only print it and go on: the hook hands it to the main thread.
+    import types
+
+    from galton.__main__ import _deliver_keyboard_interrupts
+
+    with pytest.raises(KeyboardInterrupt):
+        _deliver_keyboard_interrupts(types.SimpleNamespace(exc_value=KeyboardInterrupt(), exc_type=KeyboardInterrupt,
+                                                           exc_traceback=None, err_msg=None, object=None))
+        for _ in range(1000):
+            time.sleep(0.001)

@@ -1,12 +1,24 @@
 """``galton`` and ``python -m galton``: the command, with a Ctrl-C during start-up (while
 the libraries load) answered on one line like one at any later moment."""
 
+import _thread
 import signal
 import sys
 
 
+def _deliver_keyboard_interrupts(unraisable):
+    """``sys.unraisablehook``: a Ctrl-C that lands in a callback Python cannot raise from
+    (importlib's module-lock cleanup, while a module loads) would be printed with a
+    traceback and then lost, and the command would run on; hand it to the main thread."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt):
+        _thread.interrupt_main()
+    else:
+        sys.__unraisablehook__(unraisable)
+
+
 def main(argv=None):
     """Run the ``galton`` command (see :func:`galton.cli.main`); returns the exit status."""
+    sys.unraisablehook = _deliver_keyboard_interrupts
     try:
         from .cli import main as command
     except KeyboardInterrupt:
