@@ -112,8 +112,14 @@ def test_ctrl_c_that_lands_in_a_callback_reaches_the_command():
 
     from galton.__main__ import _deliver_keyboard_interrupts
 
-    with pytest.raises(KeyboardInterrupt):
-        _deliver_keyboard_interrupts(types.SimpleNamespace(exc_value=KeyboardInterrupt(), exc_type=KeyboardInterrupt,
-                                                           exc_traceback=None, err_msg=None, object=None))
-        for _ in range(1000):
-            time.sleep(0.001)
+    # Python's own Ctrl-C handler, as a command started from a terminal has it (a test
+    # runner started in the background inherits SIGINT ignored).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _deliver_keyboard_interrupts(types.SimpleNamespace(exc_value=KeyboardInterrupt(), exc_type=KeyboardInterrupt,
+                                                               exc_traceback=None, err_msg=None, object=None))
+            for _ in range(1000):
+                time.sleep(0.001)
+    finally:
+        signal.signal(signal.SIGINT, previous)
