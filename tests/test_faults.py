@@ -123,3 +123,35 @@ def test_ctrl_c_that_lands_in_a_callback_reaches_the_command():
                 time.sleep(0.001)
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def test_interrupt_while_a_writer_thread_still_fills_the_folder_is_reported_as_the_interrupt(tmp_path):
+    # Ctrl-C in the middle of Zarr's store creation: its own IO thread may still add files
+    # while the partial folder is removed; the user must see the interrupt, not a cleanup
+    # error, and the next command under the folder's lock removes what is left.
+    import threading
+
+    from galton.io import remove_partial_outputs
+
+    stop = threading.Event()
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_output(tmp_path / "ensemble.zarr") as temporary:
+            temporary.mkdir()
+
+            def keep_writing():
+                for i in range(100000):
+                    if stop.is_set():
+                        return
+                    try:
+                        (temporary / f"chunk{i}").write_bytes(b"x")
+                    except OSError:  # the folder was removed under it
+                        temporary.mkdir(exist_ok=True)
+
+            writer = threading.Thread(target=keep_writing)
+            writer.start()
+            time.sleep(0.05)
+            raise KeyboardInterrupt
+    stop.set()
+    writer.join()
+    remove_partial_outputs(tmp_path)
+    assert list(tmp_path.iterdir()) == []

@@ -217,15 +217,22 @@ def atomic_output(path):
         else:
             os.replace(temporary, path)
     except BaseException:
-        _remove(temporary)
+        # Best effort: after a Ctrl-C a library's own writer thread (Zarr's) may still be
+        # adding files. What is left is removed by the next command that locks the folder;
+        # the interrupt, not a cleanup error, is what the user must see.
+        _remove(temporary, ignore_errors=True)
         raise
 
 
-def _remove(path):
+def _remove(path, ignore_errors=False):
     if path.is_dir():
-        shutil.rmtree(path)
+        shutil.rmtree(path, ignore_errors=ignore_errors)
     else:
-        path.unlink(missing_ok=True)
+        try:
+            path.unlink(missing_ok=True)
+        except OSError:
+            if not ignore_errors:
+                raise
 
 
 def remove_partial_outputs(folder):
