@@ -2,8 +2,12 @@
 the libraries load) answered on one line like one at any later moment."""
 
 import _thread
+import os
 import signal
 import sys
+
+#: Exit status of a command stopped by Ctrl-C (128 + SIGINT, as shells report it).
+INTERRUPTED = 130
 
 
 def _deliver_keyboard_interrupts(unraisable):
@@ -23,11 +27,19 @@ def main(argv=None):
         from .cli import main as command
     except KeyboardInterrupt:
         sys.stderr.write("galton: interrupted while starting; nothing was written\n")
-        return 130
+        return INTERRUPTED
     status = command(argv)
     # The outcome is written and said: a Ctrl-C while the interpreter shuts its library
     # threads down would only print a traceback from inside them.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if status == INTERRUPTED:
+        # Every finished drop and file is on disk (atomic writes, batches flagged once
+        # stored). Zarr's event-loop thread may still hold the interrupted read or write,
+        # which the interpreter's shutdown would only turn into tracebacks: leave as a kill
+        # would, which the stores are made to survive.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
     return status
 
 
