@@ -75,25 +75,18 @@ def load_ensemble(path):
     return ds
 
 
-#: Bytes of one Dask chunk when DEM histories are read (a block of whole store chunks).
-HISTORY_READ_BYTES = 2**26
-
-
 def _history_read_chunks(path):
-    """Dask chunks for reading a DEM store's histories: whole histories of as many whole
-    batches as fit in about :data:`HISTORY_READ_BYTES`, since a task per store chunk (50
-    drops x 1000 samples) costs more than the read (3.8 s against about 1 s for 1500
-    histories here). {} (the store's own chunks) for anything else."""
+    """Dask chunks for reading a DEM store: one batch's whole histories per chunk. A task
+    per stored chunk (a batch's drops x 1000 samples) costs more than the read (1500
+    histories: 2.9 s against 1.6 s here), and larger blocks make reading one drop (an
+    export, a figure) decompress many others. {} (the store's own chunks) for anything else."""
     import zarr
 
     try:
         history = zarr.open_group(str(path), mode="r")["x"]
     except Exception:  # no histories, or a damaged store: opened as it is, and judged by the caller
         return {}
-    drops = history.chunks[0]
-    # Whole histories (the time coordinate is stored as one chunk, which a block must not split).
-    per_block = HISTORY_READ_BYTES // (history.dtype.itemsize * history.shape[1])
-    return {"drop_id": min(history.shape[0], max(drops, per_block // drops * drops)), "sample": -1}
+    return {"drop_id": history.chunks[0], "sample": -1}
 
 
 #: Per-drop variables of a DEM store whose every finished batch is checksummed.
