@@ -112,3 +112,17 @@ def test_stiffness_from_overlap(reference):
     assert dem.stiffness == pytest.approx(dem.mass * (1.0 / (0.005 * d)) ** 2)
     assert dem.time_step <= dem.collision_time / 20
     assert dem.sample_interval / dem.time_step == pytest.approx(round(dem.sample_interval / dem.time_step))
+
+
+def test_stored_config_from_before_the_hybrid_integrator_replays_with_the_fixed_step():
+    import tomllib
+
+    import tomli_w
+
+    from galton.config import config_from_toml, preset_path
+
+    settings = tomllib.loads(preset_path("njit-90").read_text())
+    assert settings["dem"]["integrator"] == "hybrid"  # the default now, written into every stored config
+    del settings["dem"]["integrator"]
+    assert config_from_toml(tomli_w.dumps(settings)).dem.integrator == "fixed"
+    assert load_config("njit-90").dem.integrator == "hybrid"
