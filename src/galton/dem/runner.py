@@ -150,7 +150,8 @@ def _batch_dataset(board, params, first_drop, initial, result, compute_time):
         "exited": ("drop_id", result["exited"], {"long_name": "left the board before the time limit"}),
         "pin_contacts": ("drop_id", result["pin_contacts"], {"long_name": "pin collisions"}),
         "wall_contacts": ("drop_id", result["wall_contacts"], {"long_name": "side-wall collisions"}),
-        "steps": ("drop_id", result["steps"], {"long_name": "time steps integrated"}),
+        "steps": ("drop_id", result["steps"],
+                  {"long_name": "time steps of dt the drop lasted (the hybrid integrator steps only its contacts)"}),
         "n_samples": ("drop_id", result["samples"], {"long_name": "history samples recorded"}),
     }
     units = {"x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s", "wx": "rad/s", "wy": "rad/s",
