@@ -38,7 +38,9 @@ def test_any_config_builds_or_is_refused_with_its_key(overrides):
 
 # --- the command line: any flags either run to finite outputs or are refused on one line ---
 
-BOARD = '[board]\nrows = 3\nwidth = "6 cm"\n[dem]\ntime_limit = "1 s"\n[map]\ndrops = 300\n'
+# A few drops unless --drops says otherwise: the preset's 1500 with a drawn --batch-size 1
+# would be 1500 separate store writes (minutes), which tests nothing more.
+BOARD = '[board]\nrows = 3\nwidth = "6 cm"\n[dem]\ndrops = 6\ntime_limit = "1 s"\n[map]\ndrops = 300\n'
 QUANTITIES = st.one_of(st.builds(lambda n, u: f"{n}{u}", NUMBERS, st.sampled_from(UNITS)), st.text(max_size=8))
 WHOLE = st.one_of(st.integers(-5, 3000), st.sampled_from([2**63, 2**64, 10**12]), st.text(max_size=4))
 WINDOWS = st.one_of(st.builds(lambda a, b: f"{a}:{b}", QUANTITIES, QUANTITIES),
@@ -111,5 +113,6 @@ def test_any_map_flags_run_to_finite_outputs_or_are_refused_on_one_line(flags):
 
 @settings(max_examples=8, deadline=None)
 @given(_flags(RUN_FLAGS))
+@example({"--batch-size": 1})  # one drop per stored batch, once drawn with the preset's 1500 drops
 def test_any_run_flags_run_to_finite_outputs_or_are_refused_on_one_line(flags):
     _check_outcome(*_command_outcome("run", flags))
