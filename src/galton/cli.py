@@ -57,10 +57,7 @@ def cmd_map(args):
     config = load_config(_source(args), overrides)
     board, release, params = config.board, config.release, config.map
     analysis = _analysis_options(args, rows=True)
-    if args.device == "gpu" and args.scheduler is None and args.workers is None:
-        from .resources import check_gpu
-
-        check_gpu("--device")
+    _check_device_here(args, args.device, "--device")
     if args.sweep:
         c_values = _sweep_values(args.sweep)
         with _cluster(args) as client, locked_folder(args.out or f"out/map-{config.name}", "sweep") as out:
@@ -115,10 +112,7 @@ def cmd_run(args):
     from .dem.runner import check_ensemble_memory
 
     check_ensemble_memory(config.dem_drops)
-    if config.dem.device == "gpu" and args.scheduler is None and args.workers is None:
-        from .resources import check_gpu
-
-        check_gpu()
+    _check_device_here(args, config.dem.device, "dem.device")
     with _cluster(args) as client, locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
         return _dem_run(config, args, analysis, out, client)
 
@@ -491,6 +485,15 @@ def _cluster(args):
     from .cluster import dask_client
 
     return dask_client(args.scheduler, args.workers)
+
+
+def _check_device_here(args, device, key):
+    """Refuse a GPU run before anything is made where no GPU is usable, unless the work goes to a
+    cluster (whose workers' GPUs count, and are checked where they run)."""
+    if device == "gpu" and args.scheduler is None and args.workers is None:
+        from .resources import check_gpu
+
+        check_gpu(key)
 
 
 def _add_cluster_options(p):

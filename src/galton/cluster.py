@@ -70,19 +70,40 @@ def unique_key(kind, first_drop):
     return f"galton-{kind}-{first_drop}-{uuid.uuid4().hex}"
 
 
-def run_points(function, arguments, client=None, kind="point"):
+def run_points(function, arguments, client=None, kind="point", per_worker=None, stop=None):
     """Yield ``(index, function(*arguments[index]))`` for every index: in order, here, or
     as a Dask cluster finishes them (each a task, retried if it raises, rerun elsewhere if
     its worker is lost). ``function`` must be importable by the workers (a module-level
-    function); ``kind`` names the tasks on the scheduler's dashboard."""
+    function); ``kind`` names the tasks on the scheduler's dashboard.
+
+    ``per_worker`` bounds the tasks in flight to that many per worker (large results: a
+    DEM batch's histories), None submits all at once. Once ``stop()`` is true no task is
+    started; those in flight still arrive.
+    """
+    stop = stop or (lambda: False)
     if client is None:
         for index, args in enumerate(arguments):
+            if stop():
+                return
             yield index, function(*args)
         return
     from distributed import as_completed
 
-    futures = {client.submit(function, *args, retries=TASK_RETRIES, key=unique_key(kind, index)): index
-               for index, args in enumerate(arguments)}
-    for future, result in as_completed(futures, with_results=True, loop=client.loop):
-        yield futures[future], result
+    waiting = list(enumerate(arguments))
+    waiting.reverse()  # popped from the end, in order
+    limit = len(waiting) if per_worker is None else per_worker * max(1, len(client.nthreads()))
+    index_of = {}
+
+    def submit():
+        index, args = waiting.pop()
+        future = client.submit(function, *args, retries=TASK_RETRIES, key=unique_key(kind, index))
+        index_of[future] = index
+        return future
+
+    running = as_completed([submit() for _ in range(min(limit, len(waiting)))], with_results=True,
+                           loop=client.loop)
+    for future, result in running:
+        if waiting and not stop():
+            running.add(submit())
+        yield index_of.pop(future), result
         future.release()

@@ -300,8 +300,18 @@ def check_map_memory(board, params, trajectories):
     check_memory("map.drops", params.drops, 3 * per_drop * params.drops)
 
 
+def _run_batch_into(board, release, params, start, release_x, exit_x, regime, path, device):
+    """Drops ``start ... start + len(exit_x) - 1`` through the kernel of ``device``, into the
+    arrays given (``path`` (0, 0) keeps no trajectories)."""
+    kernel = run_map_kernel
+    if device == "gpu":
+        from .map_gpu import run_map_kernel_gpu as kernel
+    kernel(params.seed, start, release.offset, board.rows, board.contact_distance, params.c, board.pin_pitch,
+           board.row_offset, release_x, exit_x, regime, path)
+
+
 def map_batch(board, release, params, start, stop, trajectories=False, device="cpu"):
-    """Drops ``start ... stop - 1`` of a map ensemble (a Dask task on a cluster).
+    """Drops ``start ... stop - 1`` of a map ensemble, as a Dask task returns them.
 
     Returns
     -------
@@ -309,15 +319,11 @@ def map_batch(board, release, params, start, stop, trajectories=False, device="c
         ``release_x``, ``exit_x`` (m), ``regime`` (codes) and the trajectories, shape
         (stop - start, rows) or (0, 0).
     """
-    count, rows = stop - start, board.rows
-    release_x, exit_x, regime = np.empty(count), np.empty(count), np.empty(count, dtype=np.int8)
-    path = np.empty((count, rows) if trajectories else (0, 0))
-    kernel = run_map_kernel
-    if device == "gpu":
-        from .map_gpu import run_map_kernel_gpu as kernel
-    kernel(params.seed, start, release.offset, rows, board.contact_distance, params.c, board.pin_pitch,
-           board.row_offset, release_x, exit_x, regime, path)
-    return release_x, exit_x, regime, path
+    count = stop - start
+    arrays = (np.empty(count), np.empty(count), np.empty(count, dtype=np.int8),
+              np.empty((count, board.rows) if trajectories else (0, 0)))
+    _run_batch_into(board, release, params, start, *arrays, device)
+    return arrays
 
 
 def run_map(board, release, params, trajectories=False, batch_size=1_000_000, device="cpu", client=None):
@@ -355,14 +361,20 @@ def run_map(board, release, params, trajectories=False, batch_size=1_000_000, de
         from .resources import check_gpu
 
         check_gpu("--device")
-    from .cluster import run_points
+    if client is None:
+        for start, stop in spans:
+            _run_batch_into(board, release, params, start, release_x[start:stop], exit_x[start:stop],
+                            regime[start:stop], path[start:stop] if trajectories else path, device)
+    else:
+        from .cluster import run_points
 
-    results = ((spans[index], part) for index, part in run_points(
-        map_batch, [(board, release, params, *span, trajectories, device) for span in spans], client, "map-batch"))
-    for (start, stop), (part_release, part_exit, part_regime, part_path) in results:
-        release_x[start:stop], exit_x[start:stop], regime[start:stop] = part_release, part_exit, part_regime
-        if trajectories:
-            path[start:stop] = part_path
+        arguments = [(board, release, params, *span, trajectories, device) for span in spans]
+        for index, (part_release, part_exit, part_regime, part_path) in run_points(map_batch, arguments, client,
+                                                                                   "map-batch"):
+            start, stop = spans[index]
+            release_x[start:stop], exit_x[start:stop], regime[start:stop] = part_release, part_exit, part_regime
+            if trajectories:
+                path[start:stop] = part_path
     data = {
         "release_x": ("drop_id", release_x, {"units": "m", "long_name": "release position from the centre line"}),
         "exit_x": ("drop_id", exit_x, {"units": "m", "long_name": "exit position from the centre line"}),

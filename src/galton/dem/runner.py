@@ -17,6 +17,7 @@ import xarray as xr
 
 from .. import __version__
 from ..errors import ConfigError
+from ..cluster import run_points
 from ..geometry import board_attrs
 from ..io import (atomic_output, batch_checksum, damaged_batches, load_ensemble, open_checked, settings_to_toml,
                   software_versions)
@@ -233,37 +234,6 @@ def compute_batch(board, params, release, seed, start, stop, histories=True):
     return _batch_dataset(board, params, start, initial, result, time.perf_counter() - started)
 
 
-def _batches(config, seed, spans, histories, client, interrupt):
-    """Yield each (start, batch) of ``spans`` as it is computed: in order here, or in the
-    order a Dask cluster finishes them, a few per worker in flight. After an interrupt no
-    batch is started; those in flight still arrive."""
-    board, params, release = config.board, config.dem, config.release
-    if client is None:
-        for start, stop in spans:
-            if interrupt.requested:
-                return
-            yield start, compute_batch(board, params, release, seed, start, stop, histories)
-        return
-    from distributed import as_completed
-
-    from ..cluster import TASK_RETRIES, unique_key
-
-    queue = list(spans)
-    in_flight = 2 * max(1, len(client.nthreads()))
-
-    def submit(span):
-        return client.submit(compute_batch, board, params, release, seed, *span, histories, retries=TASK_RETRIES,
-                             key=unique_key("dem-batch", span[0]))
-
-    running = as_completed([submit(queue.pop(0)) for _ in range(min(in_flight, len(queue)))], loop=client.loop)
-    for future in running:
-        batch = future.result()
-        future.release()
-        if queue and not interrupt.requested:
-            running.add(submit(queue.pop(0)))
-        yield int(batch.drop_id[0]), batch
-
-
 def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=50, progress=False,
             histories=True, client=None):
     """Run a DEM ensemble (the project's main job).
@@ -322,7 +292,6 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         check_gpu()
     max_samples = params.max_samples if histories else 1
     attrs = ensemble_attrs(config, drops, seed)
-    starts = list(range(0, drops, batch_size))
     done = np.zeros(drops, dtype=bool)
     if store is not None:
         store = Path(store)
@@ -331,16 +300,20 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         else:  # made whole under a temporary name: a kill mid-creation leaves no half store
             with atomic_output(store) as temporary:
                 _create_store(temporary, drops, max_samples, batch_size, attrs, params.sample_interval)
-    spans = [(start, min(drops, start + batch_size)) for start in starts
-             if not done[start:min(drops, start + batch_size)].all()]
+    spans = [(start, min(drops, start + batch_size)) for start in range(0, drops, batch_size)]
+    spans = [(start, stop) for start, stop in spans if not done[start:stop].all()]
     pieces = []
     bar = _progress_bar(drops, int(done.sum()), progress)
     started = time.perf_counter()
     # One writer thread stores batch k while the kernel (which releases the GIL) runs k + 1.
     with _Interrupt(enabled=store is not None) as interrupt, ThreadPoolExecutor(max_workers=1) as writer:
         pending = None
-        for start, batch in _batches(config, seed, spans, histories, client, interrupt):
-            stop = start + batch.sizes["drop_id"]
+        # In order here; on a cluster as batches finish, two per worker in flight (histories are large).
+        batches = run_points(compute_batch, [(config.board, params, config.release, seed, *span, histories)
+                                             for span in spans], client, "dem-batch", per_worker=2,
+                             stop=lambda: interrupt.requested)
+        for index, batch in batches:
+            start, stop = spans[index]
             if store is None:
                 pieces.append(batch)
                 done[start:stop] = True
