@@ -78,7 +78,7 @@ def load_ensemble(path):
 def _history_read_chunks(path):
     """Dask chunks for reading a DEM store: one batch's whole histories per chunk. A task
     per stored chunk (a batch's drops x 1000 samples) costs more than the read (1500
-    histories: 2.9 s against 1.6 s here), and larger blocks make reading one drop (an
+    histories: 2.8 s against 1.4 s here), and larger blocks make reading one drop (an
     export, a figure) decompress many others. {} (the store's own chunks) for anything else."""
     import zarr
 
