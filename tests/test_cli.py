@@ -203,20 +203,44 @@ def test_study_sensitivity_writes_its_outputs(tmp_path):
     _assert_png(out / "sensitivity.png")
 
 
-def test_calibrate_dem_writes_its_outputs(tmp_path):
+def test_calibrate_dem_and_predict_write_their_outputs(tmp_path):
     measured = tmp_path / "measured.toml"
     measured.write_text('name = "synthetic"\nsource = "galton"\n[quantities]\n'
-                        'residence_time = { value = "0.75 s", uncertainty = "0.02 s" }\n')
+                        'residence_time = { value = "0.75 s", uncertainty = "0.02 s" }\n'
+                        'vx = { value = "-0.077 cm/s", uncertainty = "0.05 cm/s" }\n')
     out = tmp_path / "cal"
     status, text, err = galton("calibrate", "dem", "--measured", str(measured), "--vary", "pins.restitution=0.3:0.95",
                                "--trials", "6", "--drops", "8", "--set", "board.rows=8", "--set",
                                'board.width="6 cm"', "--out", str(out), "--no-progress")
     assert status == 0, err
-    assert text.startswith("pins.restitution = ") and "residence_time: measured 0.75" in text
+    assert text.startswith("estimate (the posterior's densest sample)") and "residence_time: measured 0.75" in text
+    assert "not fitted: vx" in text  # a signed quantity reads, and is left for the predictions
     result = json.loads((out / "calibration.json").read_text())
     assert result["measured"]["name"] == "synthetic" and "pins.restitution" in result["intervals_95"]
+    assert result["confirmation"]["drops"] == 32 and "posterior_samples" not in result
     assert len((out / "trials.csv").read_text().splitlines()) == 7
     _assert_png(out / "calibration.png")
+    status, _, err = galton("calibrate", "dem", "--measured", str(measured), "--fit", "vy", "--vary",
+                            "pins.restitution=0.3:0.95", "--out", str(tmp_path / "other"))
+    assert status == 2 and err.startswith("galton: error: --fit") and not (tmp_path / "other").exists()
+    prediction = tmp_path / "pred"
+    status, text, err = galton("predict", str(out), "--samples", "2", "--drops", "10", "--measured", str(measured),
+                               "--out", str(prediction), "--no-progress")
+    assert status == 0, err
+    assert "residence_time:" in text and "vx:" in text and "measured -0.077: z = " in text
+    summary = json.loads((prediction / "prediction.json").read_text())
+    assert summary["board"] == "njit-90" and len(summary["draws"]) == 2
+    assert {d["params"]["pins.restitution"] for d in summary["draws"]} <= {float(v) for v in
+                                                                         _posterior_values(out / "posterior.nc")}
+    assert summary["draws"][0]["drops"] == 10 and set(summary["measured"]) == {"residence_time", "vx"}
+    _assert_png(prediction / "prediction.png")
+
+
+def _posterior_values(path):
+    import xarray as xr
+
+    with xr.open_dataset(path) as posterior:
+        return posterior.samples.values[:, 0].tolist()
 
 
 def test_a_folder_holds_one_run_of_one_kind_and_one_command_at_a_time(tmp_path):

@@ -1,7 +1,7 @@
 import pytest
 
 from galton import load_config
-from galton.config import preset_settings
+from galton.config import preset_path, preset_settings
 from galton.errors import ConfigError
 from galton.units import to_si
 
@@ -126,3 +126,12 @@ def test_stored_config_from_before_the_hybrid_integrator_replays_with_the_fixed_
     del settings["dem"]["integrator"]
     assert config_from_toml(tomli_w.dumps(settings)).dem.integrator == "fixed"
     assert load_config("njit-90").dem.integrator == "hybrid"
+
+
+def test_the_calibrated_preset_differs_from_njit_70_only_in_the_fitted_parameters():
+    # A calibration to the board's own measurement ships labelled, beside the defaults.
+    default, calibrated = preset_settings("njit-70"), preset_settings("njit-70-oshman")
+    diff = {(s, k) for s in default for k in default[s] if default[s][k] != calibrated[s][k]}
+    assert diff == {("pins", "restitution"), ("pins", "friction"), ("back_plate", "friction")}
+    text = preset_path("njit-70-oshman").read_text()
+    assert "CALIBRATED" in text and "NOT a default" in text and "galton calibrate dem" in text

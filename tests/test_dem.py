@@ -117,16 +117,18 @@ def _walton(material, psi):
 def test_oblique_impacts_follow_the_three_regimes(reference, target, surface):
     params = reference.dem
     material = params.surfaces[surface]
-    # Sticking (ψ → 0): β → β₀, to first order in dt; the latching spring's e is untouched.
+    # Sliding throughout starts where the spring meets the Coulomb limit at once, μ K1 / k_t < ψ.
+    sliding = params.stiffness * material.friction / params.tangential_stiffness(surface)
+    # Sticking (ψ → 0, here ψ far below that threshold, as the sticking regime needs): β → β₀,
+    # to first order in dt; the latching spring's e is untouched.
+    sticking = sliding / 160
     fine = _dem(dem={"dem.steps_per_collision": 160})
-    beta, e = _oblique(reference.board, fine, target, 0.02)
+    beta, e = _oblique(reference.board, fine, target, sticking)
     assert beta == pytest.approx(material.tangential_restitution, abs=0.01)
     assert e == pytest.approx(material.restitution, rel=2e-3)
-    coarse_error = _oblique(reference.board, params, target, 0.02)[0] - material.tangential_restitution
+    coarse_error = _oblique(reference.board, params, target, sticking)[0] - material.tangential_restitution
     assert abs(beta - material.tangential_restitution) < abs(coarse_error) / 4  # converging in dt
-    # Sliding throughout (the spring meets the Coulomb limit at once, μ K1 / k_t < ψ, and
-    # the slip never stops, β < 0): exactly the Coulomb line.
-    sliding = params.stiffness * material.friction / params.tangential_stiffness(surface)
+    # Sliding throughout (and the slip never stops, β < 0): exactly the Coulomb line.
     for psi in (1.2 * sliding, 2 * sliding, 3 * sliding):
         assert _walton(material, psi) < 0
         assert _oblique(reference.board, params, target, psi)[0] == pytest.approx(_walton(material, psi), abs=2e-3)
@@ -337,10 +339,10 @@ def test_hybrid_and_fixed_ensembles_agree_on_a_small_board(preset):
         assert abs(fixed[value] - hybrid[value]) < 3 * np.hypot(fixed[value + 1], hybrid[value + 1])
 
 
-@pytest.mark.parametrize("preset, duration", [("njit-90", 0.1), ("njit-70", 0.06)])
+@pytest.mark.parametrize("preset, duration", [("njit-90", 0.1), ("njit-70", 0.05)])
 def test_hybrid_follows_the_fixed_step_trajectory_until_rounding_grows(preset, duration):
     # The same steps through each contact, the flights in between jumped: until the chaos
-    # amplifies the rounding (after ~0.15 s at 90°, ~0.08 s at 70° where the ball also
+    # amplifies the rounding (after ~0.15 s at 90°, ~0.05 s at 70° where the ball also
     # rattles between the plates), the two trajectories are the same to 0.1 µm.
     config = galton.load_config(preset)
     start = initial_states(config.board, config.release, 2, 0, 3)

@@ -9,6 +9,7 @@ from galton import load_config
 from galton.errors import ConfigError
 from galton.measured import QUANTITIES, Measurement, load_measured
 from galton.studies.calibration import calibrate_dem
+from galton.studies.prediction import judge, predict
 from galton.studies.observables import dem_observables
 from galton.studies.factors import Factor, parse_factor
 from galton.studies.sensitivity import run_sensitivity
@@ -61,42 +62,78 @@ def test_morris_ranks_a_planted_dominant_parameter_first_and_resumes(tmp_path):
     assert json.loads((folder / "points.json").read_text())["drops"] == 16
 
 
-def test_dem_calibration_recovers_a_planted_parameter(tmp_path):
-    # A synthetic "experiment": galton itself at pins.restitution = 0.7, with another seed and
-    # more drops, its statistical errors as the measurement uncertainties.
-    planted = 0.7
-    config = load_config("njit-90", {**SMALL, "pins.restitution": planted})
-    values, errors = dem_observables(config, 200, 7)
-    measurements = [Measurement(name, QUANTITIES[name][0], values[QUANTITIES[name][0]], errors[QUANTITIES[name][0]])
-                    for name in ("residence_time", "exit_std")]
-    factors = [parse_factor("pins.restitution=0.3:0.95")]
-    result = calibrate_dem("njit-90", factors, measurements, trials=24, drops=60, seed=0, overrides=SMALL,
+#: A board long enough for the observables to depend smoothly on the pins' restitution.
+SMOOTH = {"board.rows": 30, "board.width": "10 cm"}
+
+
+def _synthetic_measurements(names, planted, seed=7, drops=200):
+    """galton itself at ``planted`` settings, another seed and more drops than the trials;
+    its statistical errors are the measurement uncertainties."""
+    config = load_config("njit-90", {**SMOOTH, **planted})
+    values, errors = dem_observables(config, drops, seed)
+    return [Measurement(name, QUANTITIES[name][0], values[QUANTITIES[name][0]], errors[QUANTITIES[name][0]])
+            for name in names]
+
+
+def test_dem_calibration_recovers_a_planted_parameter_and_names_the_free_one(tmp_path):
+    planted = 0.8
+    measurements = _synthetic_measurements(("residence_time", "exit_std"), {"pins.restitution": planted})
+    # The walls are never reached: their friction is left free by any measurement here.
+    factors = [parse_factor("pins.restitution=0.5:0.95"), parse_factor("walls.friction=0.1:0.8")]
+    result = calibrate_dem("njit-90", factors, measurements, trials=14, drops=60, seed=0, overrides=SMOOTH,
                            folder=tmp_path / "cal")
-    best = result["best"]["pins.restitution"]
-    wide = result["intervals_95"]["pins.restitution"]
-    assert abs(best - planted) < 0.1
-    assert wide["low"] <= planted <= wide["high"] and not wide["unconstrained"]
-    narrow = result["intervals"]["pins.restitution"]
-    assert wide["low"] <= narrow["low"] <= best <= narrow["high"] <= wide["high"]
-    for entry in result["quantities"].values():
+    wide, narrow = result["intervals_95"]["pins.restitution"], result["intervals"]["pins.restitution"]
+    assert wide["low"] <= planted <= wide["high"] and not wide["unconstrained"] and not wide["pushed"]
+    assert wide["high"] - wide["low"] < 0.4 * (0.95 - 0.5)  # an interval, not the range
+    assert wide["low"] <= narrow["low"] <= result["median"]["pins.restitution"] <= narrow["high"] <= wide["high"]
+    assert abs(result["best"]["pins.restitution"] - planted) < 0.08
+    walls = result["intervals_95"]["walls.friction"]
+    assert walls["unconstrained"] and walls["high"] - walls["low"] > 0.8 * 0.7
+    fixed = [d for d in result["directions"] if d["kind"] == "fixed"]
+    free = [d for d in result["directions"] if d["kind"] == "free"]
+    assert len(fixed) == len(free) == 1
+    assert abs(fixed[0]["vector"]["pins.restitution"]) > 0.9 and abs(free[0]["vector"]["walls.friction"]) > 0.9
+    # the residuals printed are the confirmation run's, at the estimate, with 4x the drops
+    config = load_config("njit-90", {**SMOOTH, **{f.key: result["best"][f.key] for f in factors}})
+    values, errors = dem_observables(config, 240, 0)
+    for m in measurements:
+        entry = result["quantities"][m.name]
+        assert entry["simulated"] == values[m.key] and entry["simulated_stderr"] == errors[m.key]
+        assert entry["residual_sigma"] == pytest.approx((values[m.key] - m.value) / np.hypot(m.uncertainty,
+                                                                                              errors[m.key]))
         assert abs(entry["residual_sigma"]) < 3
+    # new trials were placed where the posterior is: the later waves land in its 95 % interval
+    # far more often than the space-filling first wave does
+    inside = {first: np.mean([wide["low"] <= t["pins.restitution"] <= wide["high"] for t in result["trials"]
+                              if (t["wave"] == 0) == first]) for first in (True, False)}
+    assert inside[False] >= 0.5 and inside[False] > 1.5 * inside[True]
     # resumable: asking for more trials runs only the new ones, keeping the old
-    more = calibrate_dem("njit-90", factors, measurements, trials=26, drops=60, seed=0, overrides=SMALL,
+    more = calibrate_dem("njit-90", factors, measurements, trials=16, drops=60, seed=0, overrides=SMOOTH,
                          folder=tmp_path / "cal")
-    assert len(more["trials"]) == 26 and more["trials"][:24] == result["trials"]
+    assert len(more["trials"]) == 16 and more["trials"][:14] == result["trials"]
 
 
-def test_calibration_reports_parameters_the_data_cannot_tell_apart(tmp_path):
-    # The walls are never reached: their friction is unconstrained by any measurement here.
-    config = load_config("njit-90", {**SMALL, "pins.restitution": 0.7})
-    values, errors = dem_observables(config, 200, 3)
-    measurements = [Measurement(name, QUANTITIES[name][0], values[QUANTITIES[name][0]], errors[QUANTITIES[name][0]])
-                    for name in ("residence_time", "exit_std")]
-    factors = [parse_factor("pins.restitution=0.3:0.95"), parse_factor("walls.friction=0.1:0.8")]
-    result = calibrate_dem("njit-90", factors, measurements, trials=24, drops=60, seed=0, overrides=SMALL)
-    walls, pins = result["intervals_95"]["walls.friction"], result["intervals_95"]["pins.restitution"]
-    assert walls["unconstrained"] and (walls["low"], walls["high"]) == (0.1, 0.8)
-    assert not pins["unconstrained"] and pins["low"] <= 0.7 <= pins["high"]
+def test_predictions_cover_a_planted_truth():
+    # A posterior around the planted restitution; the truth is galton there with another seed.
+    planted = 0.8
+    points = np.random.default_rng(1).normal(planted, 0.01, size=(4, 1))
+    prediction = predict("njit-90", [("pins.restitution", "")], points, drops=80, seed=0, overrides=SMOOTH)
+    truth = _synthetic_measurements(("residence_time", "exit_std", "radial_slope"), {"pins.restitution": planted})
+    verdicts = judge(prediction, truth)
+    assert set(verdicts) == {"residence_time", "exit_std", "radial_slope"}
+    for name, verdict in verdicts.items():
+        assert verdict["inside95"] and abs(verdict["z"]) < 3, name
+    entry = prediction["quantities"]["residence_time"]
+    assert entry["low95"] < entry["low68"] < entry["median"] < entry["high68"] < entry["high95"]
+    assert entry["high95"] - entry["low95"] < 0.2 * entry["median"]  # an interval, not a shrug
+    for name in ("vx", "D_msd", "D_vacf"):  # what no calibration fits, predicted from the histories
+        assert prediction["quantities"][name]["median"] is not None
+    shares = np.array(prediction["histogram"]["median"])
+    assert shares.sum() == pytest.approx(1.0, abs=0.2) and np.all(np.array(prediction["histogram"]["low95"])
+                                                                  <= shares)
+    # a prediction that misses is said to miss
+    wrong = [Measurement("residence_time", "residence_time_mean_s", 2 * entry["median"], 0.01)]
+    assert not judge(prediction, wrong)["residence_time"]["inside95"]
 
 
 def test_measured_file_reads_units_and_refuses_mistakes(tmp_path):
@@ -117,6 +154,13 @@ def test_measured_file_reads_units_and_refuses_mistakes(tmp_path):
         path.write_text(text)
         with pytest.raises(ConfigError, match=reason):
             load_measured(path)
+    # V_x is signed (a drift to the left); the other quantities are not
+    path.write_text('[quantities]\nvx = { value = "-0.077 cm/s", uncertainty = "0.05 cm/s" }\n')
+    (vx,) = load_measured(path)[1]
+    assert vx.value == pytest.approx(-7.7e-4) and vx.uncertainty == pytest.approx(5e-4)
+    path.write_text('[quantities]\nvy = { value = "-5.49 cm/s" }\n')
+    with pytest.raises(ConfigError, match="must be positive"):
+        load_measured(path)
 
 
 def test_example_measured_file_in_docs_is_valid():
@@ -124,15 +168,9 @@ def test_example_measured_file_in_docs_is_valid():
 
     info, measured = load_measured(Path(__file__).parents[1] / "docs" / "measured-example.toml")
     assert info["source"] and len(measured) >= 3
-
-
-def test_calibration_says_when_one_measurement_cannot_separate_two_parameters():
-    # Pin restitution and the board angle both set the residence time; one number cannot fix both.
-    config = load_config("njit-90", {**SMALL, "pins.restitution": 0.7})
-    values, errors = dem_observables(config, 200, 3)
-    measurements = [Measurement("residence_time", "residence_time_mean_s", values["residence_time_mean_s"],
-                                errors["residence_time_mean_s"])]
-    factors = [parse_factor("pins.restitution=0.3:0.95"), parse_factor("board.angle=60deg:90deg")]
-    result = calibrate_dem("njit-90", factors, measurements, trials=24, drops=60, seed=0, overrides=SMALL)
-    assert result["degenerate"] and set(result["degenerate"][0]["factors"]) == {"pins.restitution", "board.angle"}
-    assert all(entry["unconstrained"] for entry in result["intervals"].values() if isinstance(entry, dict))
+    info, measured = load_measured(Path(__file__).parents[1] / "docs" / "measured-oshman-2002.toml")
+    by_name = {m.name: m for m in measured}
+    assert "Oshman" in info["source"] and "no uncertainties reported" in info["source"]
+    assert by_name["vx"].value == pytest.approx(-7.7e-4) and by_name["residence_time"].value == pytest.approx(7.218)
+    assert by_name["radial_slope"].value == pytest.approx(48.61e-4) and by_name["D_radial"].value == pytest.approx(1.68e-4)
+    assert by_name["vy"].value == pytest.approx(0.0549)

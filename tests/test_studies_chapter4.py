@@ -110,14 +110,19 @@ def test_reference_study_runs_every_part_then_reuses_them_and_redoes_what_change
     out = tmp_path / "reference"
     argv = ["study", "reference", "--out", str(out), "--drops", "12", "--set", "board.rows=6", "--set",
             'board.width="6 cm"']
-    assert main([*argv, "--map-drops", "200"]) == 0
+    assert main([*argv, "--map-drops", "200", "--experiment", "docs/measured-oshman-2002.toml"]) == 0
     record = json.loads((out / "parts.json").read_text())
-    assert len(record) == 13 and all(entry["finished"] for entry in record.values())
+    assert len(record) == 15 and all(entry["finished"] for entry in record.values())
+    table = json.loads((out / "comparison" / "comparison.json").read_text())
+    names = [c["name"] for c in table["columns"]]
+    assert names[-1] == "Oshman 2002, NJIT board at 70 deg" and table["reference"] == names[-1]
+    assert {"dem-njit-90-reference", "dem-njit-70-reference", "map-njit-70"} <= set(names)
     report = (out / "report" / "report.html").read_text()
     for part in ("dem-njit-90", "dem-njit-70", "map-sweep", "height-map", "height-dem", "convergence-njit-70",
                  "calibrate-map-njit-90", "map-njit-70", "comparison"):
         assert f": {part}</a>" in report
     stamps = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("*/*.json")}
+    argv += ["--experiment", "docs/measured-oshman-2002.toml"]
     assert main([*argv, "--map-drops", "300"]) == 0  # the map parts change; the DEM parts do not
     again = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("*/*.json")}
     redone = {name for name in stamps if again[name] != stamps[name]}

@@ -339,9 +339,15 @@ def cmd_study_convergence(args):
 def cmd_study_reference(args):
     from .studies.reference import run_reference
 
+    from .studies.reference import DEM_PRESETS
+
     overrides = _settings(args.set)
-    for preset in ("njit-90", "njit-70"):
+    for preset in DEM_PRESETS:
         load_config(preset, overrides)  # checked before anything is made
+    if args.experiment:
+        from .measured import load_measured
+
+        load_measured(args.experiment)
     for flag, value in (("--drops", args.drops), ("--map-drops", args.map_drops)):
         if value < 10:
             raise ConfigError(flag, value, "at least 10 drops are needed for every part")
@@ -349,7 +355,8 @@ def cmd_study_reference(args):
     with locked_folder(out, "reference"):
         started = time.perf_counter()
         outcome = run_reference(out, main, args.drops, args.map_drops, args.seed, overrides,
-                                say=lambda line: print(line, flush=True))
+                                say=lambda line: print(line, flush=True),
+                                experiment=Path(args.experiment).resolve() if args.experiment else None)
     if "failed" in outcome:
         print(f"galton: error: the part {outcome['failed']['part']} failed; fix it and run the same command "
               "again: the finished parts are reused", file=sys.stderr)
@@ -365,26 +372,129 @@ def cmd_calibrate_dem(args):
     from .measured import load_measured
     from .studies.calibration import calibrate_dem, check_calibration
 
+    from .measured import CALIBRATED
+
     info, measurements = load_measured(args.measured)
+    names = [m.name for m in measurements]
+    if args.fit:
+        wanted = [name.strip() for name in args.fit.split(",") if name.strip()]
+        for name in wanted:
+            if name not in names:
+                raise ConfigError("--fit", args.fit, f"'{name}' is not in {args.measured}; it has {', '.join(names)}")
+    else:
+        wanted = [name for name in names if name in CALIBRATED]
+    left = [name for name in names if name not in wanted]
+    measurements = [m for m in measurements if m.name in wanted]
     source, factors, overrides, out = _study_inputs(args, "calibrate")
-    check_calibration(source, factors, measurements, args.trials, args.drops, overrides)
+    confirm = args.confirm_drops or 4 * args.drops
+    check_calibration(source, factors, measurements, args.trials, args.drops, overrides, confirm)
     with _cluster(args) as client, locked_folder(out, "calibration"):
         started = time.perf_counter()
         result = calibrate_dem(source, factors, measurements, args.trials, args.drops, args.seed, overrides,
-                               folder=out, progress=not args.no_progress, client=client)
+                               folder=out, progress=not args.no_progress, client=client, confirm_drops=confirm)
         report.write_calibration(result, out, time.perf_counter() - started, info)
+    for line in calibration_lines(result):
+        print(line)
+    if left:
+        print(f"not fitted: {', '.join(left)}; `galton predict {out} --measured {args.measured}` judges them")
+    print(f"wrote {out}; `galton predict {out}` runs the posterior through the model")
+    return 0
+
+
+def calibration_lines(result):
+    """What a calibration found, as lines for a terminal."""
+    lines = ["estimate (the posterior's densest sample) and central credible intervals:"]
     for key, value in result["best"].items():
-        entry = result["intervals"][key]
-        interval = "not constrained by these data" if entry["unconstrained"] else \
-            f"68 % interval {entry['low']:.4g} to {entry['high']:.4g}"
-        print(f"{key} = {value:.4g} ({interval})")
+        narrow, wide = result["intervals"][key], result["intervals_95"][key]
+        note = ""
+        if wide["unconstrained"]:
+            note = "; not constrained by these data on its own"
+        if wide["pushed"]:
+            note += (f"; the posterior piles against the range's {wide['pushed']} end: the data favour values there "
+                     "or beyond (widen the range, unless that end is a physical limit)")
+        lines.append(f"  {key} = {value:.4g} (median {result['median'][key]:.4g}; 68 % {narrow['low']:.4g} to "
+                     f"{narrow['high']:.4g}; 95 % {wide['low']:.4g} to {wide['high']:.4g}{note})")
+    for direction in result["directions"]:
+        lines.append(f"  {direction['text']}")
+    confirmation = result["confirmation"]
+    lines.append(f"confirmation run at the estimate ({confirmation['drops']} drops):")
     for name, entry in result["quantities"].items():
-        print(f"  {name}: measured {entry['measured']:.4g}, simulated {entry['simulated']:.4g} "
-              f"({entry['residual_sigma']:+.2f} σ)")
+        given = "" if entry["uncertainty_given"] else " (no uncertainty given: the trials' statistical error used)"
+        unit, scale = _display(name)
+        lines.append(f"  {name}: measured {entry['measured'] * scale:.4g} ± {entry['uncertainty_used'] * scale:.2g} "
+                     f"{unit}{given}, simulated {entry['simulated'] * scale:.4g} ± "
+                     f"{entry['simulated_stderr'] * scale:.2g} {unit} ({entry['residual_sigma']:+.2f} σ; emulator "
+                     f"{entry['emulated'] * scale:.4g})")
+    lines.append(f"χ² = {confirmation['chi2']:.3g} over {result['quantities_fitted']} quantities; "
+                 f"{len(result['trials'])} trials; MCMC acceptance {result['mcmc']['acceptance']:.2f}")
     for group in result["degenerate"]:
-        print(f"warning: {' and '.join(group['factors'])} cannot be told apart: {group['reason']}", file=sys.stderr)
-    print(f"χ² = {result['chi2_min']:.3g} over {result['quantities_fitted']} quantities, "
-          f"{len(result['trials'])} trials; wrote {out}")
+        lines.append(f"warning: {' and '.join(group['factors'])}: {group['reason']}")
+    return lines
+
+
+def _display(name):
+    """(display unit, scale from SI) of a measured or predicted quantity: cm and seconds."""
+    from .analysis.estimates import QUANTITIES
+
+    _, _, unit, scale = QUANTITIES.get(name, (name, "", "SI", 1.0))
+    return unit, scale
+
+
+def cmd_predict(args):
+    import xarray as xr
+
+    from . import report
+    from .measured import load_measured
+    from .studies.prediction import draw_points, judge, predict
+
+    folder = Path(args.calibration_dir)
+    plan_path, posterior_path = folder / "plan.json", folder / "posterior.nc"
+    if not plan_path.is_file() or not posterior_path.is_file():
+        raise ConfigError("CALIBRATION_DIR", str(folder), "holds no finished `galton calibrate dem` (no plan.json "
+                          "and posterior.nc)")
+    import json
+
+    plan = json.loads(plan_path.read_text())
+    if args.config or args.preset:
+        source, overrides = _source(args), _settings(args.set)
+    else:
+        source = plan["source"]
+        source = None if source == "None" else source
+        overrides = {**plan["overrides"], **_settings(args.set)}
+    config = load_config(source, overrides)
+    if args.samples < 2:
+        raise ConfigError("--samples", args.samples, "at least 2 posterior draws are needed for an interval")
+    if args.drops < 8:
+        raise ConfigError("--drops", args.drops, "at least 8 drops per draw are needed")
+    measurements = load_measured(args.measured)[1] if args.measured else []
+    with xr.open_dataset(posterior_path) as posterior:
+        samples = posterior.samples.values
+        factors = list(zip(posterior.factor.values.tolist(), posterior.factor_unit.values.tolist()))
+    points = draw_points(samples, args.samples, args.seed)
+    for point in points[:1]:  # every draw's config is checked before anything is made
+        load_config(source, {**overrides, **{k: (float(v) if not u else f"{float(v)!r} {u}")
+                                            for (k, u), v in zip(factors, point)}})
+    with _cluster(args) as client, locked_folder(args.out or f"out/predict-{config.name}", "prediction") as out:
+        started = time.perf_counter()
+        prediction = predict(source, factors, points, args.drops, args.seed, overrides, folder=out,
+                             progress=not args.no_progress, client=client)
+        verdicts = judge(prediction, measurements)
+        report.write_prediction(prediction, verdicts, out, time.perf_counter() - started, folder, config.name)
+    print(f"predictions for {config.name} from {args.samples} posterior draws x {args.drops} drops "
+          "(median, 68 % and 95 % intervals; s.d. from the parameters / from the finite ensemble):")
+    for name, entry in prediction["quantities"].items():
+        if entry["median"] is None:
+            continue
+        unit, k = _display(name)
+        line = (f"  {name}: {entry['median'] * k:.4g} [{entry['low68'] * k:.4g}, {entry['high68'] * k:.4g}] "
+                f"[{entry['low95'] * k:.4g}, {entry['high95'] * k:.4g}] {unit}; sd {entry['parameter_sd'] * k:.2g} / "
+                f"{entry['ensemble_stderr'] * k:.2g}")
+        if name in verdicts:
+            v = verdicts[name]
+            line += (f"; measured {v['measured'] * k:.4g}: z = {v['z']:+.2f}, "
+                     f"{'inside' if v['inside95'] else 'OUTSIDE'}")
+        print(line)
+    print(f"wrote {out}")
     return 0
 
 
@@ -698,6 +808,8 @@ def build_parser():
     p.add_argument("--drops", type=int, default=1500, help="drops per DEM ensemble (default 1500)")
     p.add_argument("--map-drops", type=int, default=10000, help="drops per map ensemble (default 10000)")
     p.add_argument("--seed", type=int, default=0, help="seed of every part")
+    p.add_argument("--experiment", metavar="MEASURED.toml", help="measured values for the comparison table, e.g. "
+                   "docs/measured-oshman-2002.toml (the reference study's Table 4.9)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a config override for both presets, "
                    "e.g. board.rows=30 (repeat)")
     p.set_defaults(func=cmd_study_reference)
@@ -705,19 +817,45 @@ def build_parser():
     calibrate = commands.add_parser("calibrate", help="fit model parameters to measurements",
                                     description="Fit model parameters to measured values.")
     calibrations = calibrate.add_subparsers(dest="model", required=True, parser_class=_Parser)
-    p = calibrations.add_parser("dem", help="the DEM parameters that reproduce measured quantities (Optuna)",
-                                description="Find the values of the --vary parameters for which the DEM reproduces "
-                                "the quantities in --measured (residence time, V_y, exit σ, D, radial slope; see "
-                                "docs/measured-example.toml), with 68 %% and 95 %% intervals, the residual of each "
-                                "quantity, and a warning for parameters the data cannot tell apart. Optuna's TPE "
-                                "sampler picks --trials DEM ensembles of --drops drops. Writes calibration.json, "
-                                "trials.csv and calibration.png into --out; an interrupted calibration resumes "
-                                "(same command), and a larger --trials continues one.")
+    p = calibrations.add_parser("dem", help="the posterior of DEM parameters given measured quantities",
+                                description="The posterior of the --vary parameters (uniform over their ranges) "
+                                "given the quantities in --measured (residence time, V_y, exit σ, D, radial slope; "
+                                "see docs/measured-oshman-2002.toml): Gaussian-process emulators of each quantity "
+                                "fitted to --trials DEM ensembles of --drops drops, placed in waves (a Latin "
+                                "hypercube, then inside the posterior), and sampled by MCMC. Prints the estimate, "
+                                "68 %% and 95 %% credible intervals, the combinations the data fix and the directions "
+                                "they leave free, and the residuals of a confirmation run at the estimate. Writes "
+                                "calibration.json, trials.csv, posterior.nc and calibration.png (a corner plot) into "
+                                "--out; an interrupted calibration resumes (same command), and a larger --trials "
+                                "continues one.")
     _add_study_options(p, "calibrate", "trial")
     p.add_argument("--measured", required=True, metavar="MEASURED.toml", help="measured values with units")
-    p.add_argument("--trials", type=int, default=40, help="DEM ensembles to evaluate (default 40)")
+    p.add_argument("--trials", type=int, default=40, help="DEM ensembles in the design (default 40)")
+    p.add_argument("--fit", metavar="NAME,...", help="the measured quantities to fit (default every one in "
+                   "--measured that a calibration can fit; the others are for `galton predict` to judge)")
+    p.add_argument("--confirm-drops", type=int, help="drops of the confirmation run at the estimate "
+                   "(default 4 x --drops)")
     _add_cluster_options(p)
     p.set_defaults(func=cmd_calibrate_dem)
+
+    p = commands.add_parser("predict", help="what a calibration predicts, with intervals",
+                            description="Run posterior draws of a finished `galton calibrate dem` through the DEM, "
+                            "with histories, on its own board or another (CONFIG or --preset, with --set), and "
+                            "report each quantity (V_x, V_y, residence time, exit σ, radial slope, D by MSD, VACF, "
+                            "radial method and exit variance) and the exit histogram with 68 %% and 95 %% "
+                            "intervals; with --measured, each measured quantity against its prediction. Writes "
+                            "prediction.json and prediction.png into --out; an interrupted prediction resumes.")
+    p.add_argument("calibration_dir", metavar="CALIBRATION_DIR", help="a finished calibration's folder")
+    _add_source(p)
+    p.add_argument("--samples", type=int, default=20, help="posterior draws (default 20)")
+    p.add_argument("--drops", type=int, default=200, help="drops per draw (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws' choice and of every ensemble")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a config override, e.g. board.rows=200")
+    p.add_argument("--measured", metavar="MEASURED.toml", help="measured values to judge the predictions against")
+    p.add_argument("--out", help="output folder (default out/predict-NAME)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_cluster_options(p)
+    p.set_defaults(func=cmd_predict)
 
     p = commands.add_parser("compare", help="one table of DEM runs, map runs and measured values",
                             description="Put the numbers of finished runs (DEM or map, read from each RUN_DIR's "

@@ -23,7 +23,7 @@ from .release import RELEASE_Z, Release
 from .rng import MAX_SEED
 from .units import to_si
 
-PRESETS = ("njit-90", "njit-70", "njit-90-reference", "njit-70-reference")
+PRESETS = ("njit-90", "njit-70", "njit-90-reference", "njit-70-reference", "njit-70-oshman")
 DEFAULT_PRESET = "njit-90"
 
 #: section -> key -> kind. Kinds are unit kinds of :mod:`galton.units`, or int/float/choice.

@@ -32,8 +32,11 @@ CAPTIONS = {
                  "fraction of drops in each regime (bottom); the dashed line marks the diffusive bound.",
     "sensitivity.png": "Sensitivity of each observable to each varied parameter, with 95 % intervals "
                        "(Morris μ* and σ, or Sobol' S1 and ST).",
-    "calibration.png": "The DEM calibration: χ² of each trial against the parameters, the best point and its "
-                       "intervals.",
+    "calibration.png": "The DEM calibration's posterior (corner plot): each parameter's marginal with its 68 % and "
+                       "95 % credible intervals, each pair's joint samples, the trials coloured by wave and the "
+                       "estimate.",
+    "prediction.png": "What the calibration predicts: each quantity's predictive median with 68 % and 95 % "
+                      "intervals (and the measurement where given), and the exit histogram's 95 % band.",
     "height.png": "Dispersion per unit height σ²/H against board height with 95 % intervals; a diffusive "
                   "transport keeps it constant.",
     "convergence.png": "σ, D and residence time against the number of drops in nested subsets, with bootstrap "
@@ -46,7 +49,8 @@ CAPTIONS = {
 
 KIND_TITLES = {"dem": "DEM run", "map": "Map run", "sweep": "c sweep", "sensitivity": "Sensitivity study",
                "calibration": "DEM calibration", "comparison": "Comparison", "height": "Height study",
-               "convergence": "Convergence study", "map-calibration": "Map calibration"}
+               "convergence": "Convergence study", "map-calibration": "Map calibration",
+               "prediction": "Predictions of a calibration"}
 
 
 def build_report(folders, title="galton report"):
@@ -95,7 +99,8 @@ def _section(folder, kind):
     summary = _json(folder, {"dem": "summary.json", "map": "summary.json", "sweep": "summary.json",
                              "sensitivity": "sensitivity.json", "calibration": "calibration.json",
                              "comparison": "comparison.json", "height": "height.json",
-                             "convergence": "convergence.json", "map-calibration": "map_calibration.json"}[kind])
+                             "convergence": "convergence.json", "map-calibration": "map_calibration.json",
+                             "prediction": "prediction.json"}[kind])
     parts, column = [], None
     if kind in ("dem", "map"):
         column = Column(folder.name, kind, summary_estimates(summary, kind))

@@ -323,6 +323,35 @@ def claim_study_folder(folder, plan, name="plan.json"):
     return folder
 
 
+def read_journal(path):
+    """The entries of a study's journal (one JSON object a line, as :func:`append_journal`
+    writes them); a last line cut by a kill is dropped from the file, so its point runs
+    again."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    text = path.read_text()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+        write_text_atomic(path, text)
+    entries = []
+    for line in text.splitlines():
+        try:
+            entries.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return entries
+
+
+def append_journal(path, entry):
+    """Append one finished point (a JSON-ready dict; NaN becomes null) to a study's journal,
+    on disk before the next point begins."""
+    with open(path, "a") as stream:
+        stream.write(json.dumps(_plain(entry)) + "\n")
+        stream.flush()
+        os.fsync(stream.fileno())
+
+
 def write_summary(summary, path):
     """Write a summary dict as indented JSON (SI units; NaN becomes null), atomically."""
     write_text_atomic(path, json.dumps(_plain(summary), indent=2) + "\n")

@@ -37,6 +37,9 @@ QUANTITIES = {
     "D_radial": ("D_radial_m2_s", "diffusivity", "D from the radial method"),
 }
 
+#: Quantities with a sign (a drift to the left is negative); every other one is positive.
+SIGNED = ("vx",)
+
 #: The quantities a DEM calibration can fit (ensembles run without histories).
 CALIBRATED = ("residence_time", "vy", "exit_std", "D_variance", "radial_slope")
 
@@ -99,8 +102,9 @@ def load_measured(path):
         key, kind, _ = QUANTITIES[name]
         value = to_si(f"{dotted}.value", entry["value"], kind)
         uncertainty = to_si(f"{dotted}.uncertainty", entry["uncertainty"], kind) if "uncertainty" in entry else 0.0
-        if not np.isfinite(value) or value <= 0:
-            raise ConfigError(f"{dotted}.value", entry["value"], "must be positive")
+        if not np.isfinite(value) or (value <= 0 and name not in SIGNED):
+            raise ConfigError(f"{dotted}.value", entry["value"], "must be positive" if name not in SIGNED
+                              else "must be a finite number")
         if not np.isfinite(uncertainty) or uncertainty < 0:
             raise ConfigError(f"{dotted}.uncertainty", entry["uncertainty"], "must not be negative")
         measurements.append(Measurement(name, key, float(value), float(uncertainty)))

@@ -6,6 +6,8 @@ from matplotlib.collections import EllipseCollection
 from matplotlib.figure import Figure
 from scipy import stats
 
+from .analysis.estimates import QUANTITIES
+
 CM = 100.0  # metres -> centimetres
 #: Most points a scatter of drops draws (evenly thinned beyond).
 MAX_POINTS = 5000
@@ -213,27 +215,92 @@ def plot_sensitivity(indices, axes=None):
 
 
 def plot_calibration(result, axes=None):
-    """χ² of every trial against each fitted parameter, the estimate and its 68 % and 95 %
-    intervals shaded. ``result`` is the dict of :func:`galton.studies.calibration.calibrate_dem`.
-    Returns the list of Axes."""
+    """Corner plot of a DEM calibration's posterior: each parameter's marginal (diagonal,
+    68 % and 95 % intervals shaded) and each pair's joint samples (below), the trials as
+    dots coloured by wave, the estimate as a cross. ``result`` is the dict of
+    :func:`galton.studies.calibration.calibrate_dem`. Returns the list of Axes, the first
+    holding the title."""
     keys = list(result["best"])
+    k = len(keys)
+    samples = np.asarray(result["posterior_samples"])
     if axes is None:
-        fig = Figure(figsize=(7.0, 2.8 * len(keys)), dpi=100, layout="constrained")
-        axes = list(np.atleast_1d(fig.subplots(len(keys), 1)))
-    chi2 = np.array([t["chi2"] for t in result["trials"]])
-    for ax, key in zip(axes, keys):
-        values = np.array([t[key] for t in result["trials"]])
-        for name, shade in (("intervals_95", 0.12), ("intervals", 0.25)):
-            entry = result[name][key]
-            if not entry["unconstrained"]:
-                ax.axvspan(entry["low"], entry["high"], color="tab:green", alpha=shade, lw=0)
-        ax.semilogy(values, np.maximum(chi2, 1e-3), "o", ms=4, color="tab:blue", label="trials")
-        ax.axvline(result["best"][key], color="k", ls="--", label="estimate")
-        note = " (not constrained by these data)" if result["intervals"][key]["unconstrained"] else ""
-        ax.set_xlabel(f"{key} (SI){note}")
-        ax.set_ylabel("χ²")
-        ax.legend(fontsize=8, loc="upper right")
-    axes[0].set_title(f"DEM calibration: {len(chi2)} trials; shaded: 68 % and 95 % intervals")
+        size = 2.4 * k + 0.6
+        fig = Figure(figsize=(max(size, 4.0), max(size, 3.2)), dpi=100, layout="constrained")
+        grid = np.atleast_2d(fig.subplots(k, k, squeeze=False))
+    else:
+        grid = np.asarray(axes).reshape(k, k)
+    trials = result["trials"]
+    waves = np.array([t["wave"] for t in trials])
+    for i, row_key in enumerate(keys):
+        for j, column_key in enumerate(keys):
+            ax = grid[i, j]
+            if j > i:
+                ax.set_axis_off()
+                continue
+            if i == j:
+                ax.hist(samples[:, i], bins=40, color="tab:blue", alpha=0.7, density=True)
+                for name, shade in (("intervals_95", 0.12), ("intervals", 0.25)):
+                    entry = result[name][row_key]
+                    ax.axvspan(entry["low"], entry["high"], color="tab:green", alpha=shade, lw=0)
+                ax.axvline(result["best"][row_key], color="k", ls="--", lw=1)
+                ax.set_yticks([])
+            else:
+                ax.plot(samples[:, j], samples[:, i], ",", color="tab:blue", alpha=0.3)
+                ax.scatter([t[column_key] for t in trials], [t[row_key] for t in trials], c=waves, cmap="viridis",
+                           s=10, edgecolors="none", label="trials (colour: wave)")
+                ax.plot(result["best"][column_key], result["best"][row_key], "kx", ms=8, mew=2)
+                if j == 0:
+                    ax.set_ylabel(row_key, fontsize=8)
+            if i == k - 1:
+                ax.set_xlabel(column_key, fontsize=8)
+            ax.tick_params(labelsize=7)
+    title = (f"DEM calibration: {len(samples)} posterior samples (MCMC over GP emulators), {len(trials)} trials\n"
+             "shaded: 68 % and 95 % intervals; × and dashed: the estimate; dots: trials by wave")
+    grid[0, 0].figure.suptitle(title, fontsize=8)
+    return [grid[0, 0]] + [ax for ax in grid.ravel()[1:]]
+
+
+def plot_prediction(prediction, verdicts=None, board_name="", axes=None):
+    """A calibration's predictions: each quantity's predictive median with 68 % and 95 %
+    intervals, divided by the median so that all share one axis, with measurements where
+    given (top); the exit histogram's median share per bin and its 95 % band (bottom)."""
+    if axes is None:
+        axes = list(Figure(figsize=(7.0, 7.0), dpi=100, layout="constrained").subplots(2, 1))
+    verdicts = verdicts or {}
+    names = [n for n, e in prediction["quantities"].items() if e.get("median") is not None]
+    top = axes[0]
+    labels = []
+    for row, name in enumerate(names):
+        entry = prediction["quantities"][name]
+        centre, sd = entry["median"], (entry["high68"] - entry["low68"]) / 2 or 1.0
+        for (low, high), width, alpha in (((entry["low95"], entry["high95"]), 2, 0.5),
+                                          ((entry["low68"], entry["high68"]), 5, 1.0)):
+            top.plot([(low - centre) / sd, (high - centre) / sd], [row, row], color="tab:blue", lw=width, alpha=alpha)
+        top.plot(0, row, "o", color="k", ms=4)
+        label, _, display, scale = QUANTITIES.get(name, (name, "", "SI", 1.0))
+        labels.append(f"{label}: {centre * scale:.3g} [{entry['low95'] * scale:.3g}, {entry['high95'] * scale:.3g}] "
+                      f"{display}")
+        if name in verdicts:
+            v = verdicts[name]
+            labelled = any(h.get_label() == "measured (95 %)" for h in top.get_legend_handles_labels()[0])
+            top.errorbar((v["measured"] - centre) / sd, row + 0.25, xerr=1.96 * v["measured_uncertainty"] / sd,
+                         fmt="s", color="tab:red", ms=4, label=None if labelled else "measured (95 %)")
+    top.set_yticks(range(len(names)), labels, fontsize=7)
+    top.set_xlabel("(value − predicted median) / predictive s.d.; labels: median [95 %]")
+    top.set_title(f"Predictions{' for ' + board_name if board_name else ''}: "
+                  f"{len(prediction['draws'])} posterior draws × {prediction['drops']} drops\nbars: 68 % and 95 %",
+                  fontsize=9)
+    if verdicts:
+        top.legend(fontsize=8)
+    hist = prediction["histogram"]
+    edges = np.asarray(hist["edges"]) * CM
+    bottom = axes[1]
+    bottom.stairs(hist["median"], edges, color="tab:blue", label="median share")
+    bottom.fill_between(edges[:-1], hist["low95"], hist["high95"], step="post", color="tab:blue", alpha=0.25,
+                        label="95 % band")
+    bottom.set_xlabel("exit x from the centre line (cm)")
+    bottom.set_ylabel("share of drops per bin")
+    bottom.legend(fontsize=8)
     return axes
 
 

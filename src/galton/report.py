@@ -189,17 +189,38 @@ def write_sensitivity(indices, out, wall_time, drops):
 
 
 def write_calibration(result, out, wall_time, measured_info):
-    """A DEM calibration's calibration.json (estimate, intervals, residuals, degeneracies),
-    trials.csv and calibration.png."""
+    """A DEM calibration's calibration.json (estimate, posterior intervals, directions,
+    confirmation residuals, degeneracies), trials.csv, posterior.nc (the posterior samples,
+    which ``galton predict`` reads) and calibration.png (a corner plot)."""
+    import xarray as xr
+
     out = Path(out)
-    summary = {"measured": measured_info, "wall_time_s": wall_time,
-               **{k: v for k, v in result.items() if k != "trials"}}
+    kept = ("trials", "posterior_samples", "posterior_log_prob")
+    summary = {"measured": measured_info, "wall_time_s": wall_time, **{k: v for k, v in result.items() if k not in kept}}
     io.write_summary(summary, out / "calibration.json")
-    columns = list(result["trials"][0])
+    columns = list(dict.fromkeys(c for t in result["trials"] for c in t))
     io.write_text_atomic(out / "trials.csv", ",".join(columns) + "\n" + "\n".join(
         ",".join("" if t.get(c) is None else f"{t[c]:.10g}" for c in columns) for t in result["trials"]) + "\n")
+    keys = list(result["best"])
+    posterior = xr.Dataset({"samples": (("sample", "factor"), np.asarray(result["posterior_samples"])),
+                            "log_prob": ("sample", np.asarray(result["posterior_log_prob"]))},
+                           coords={"factor": keys, "factor_unit": ("factor", [result["factor_units"][k] for k in keys])},
+                           attrs={"what": "posterior samples of the calibrated parameters (SI)"})
+    io.save_netcdf(posterior, out / "posterior.nc")
     axes = plot.plot_calibration(result)
     plot.save(axes[0], out / "calibration.png")
+    return summary
+
+
+def write_prediction(prediction, verdicts, out, wall_time, calibration_folder, board_name):
+    """A prediction's prediction.json (each quantity's median and intervals, the exit
+    histogram's band, each draw, the verdict against measurements) and prediction.png."""
+    out = Path(out)
+    summary = {"calibration": str(calibration_folder), "board": board_name, "wall_time_s": wall_time,
+               **prediction, "measured": verdicts}
+    io.write_summary(summary, out / "prediction.json")
+    axes = plot.plot_prediction(prediction, verdicts, board_name)
+    plot.save(axes[0], out / "prediction.png")
     return summary
 
 

@@ -16,6 +16,9 @@ from ..io import settings_to_toml, write_text_atomic
 
 #: The two DEM boards of the reference study.
 PRESETS = ("njit-90", "njit-70")
+#: Every DEM run of the study: the boards with measured materials and with the reference
+#: study's own contact parameters (its Table 4.9 has both beside the experiment).
+DEM_PRESETS = PRESETS + tuple(f"{p}-reference" for p in PRESETS)
 
 
 @dataclass(frozen=True)
@@ -30,10 +33,11 @@ class Part:
     title: str
 
 
-def reference_parts(drops, map_drops, seed):
-    """The parts, in the order they run."""
+def reference_parts(drops, map_drops, seed, experiment=None):
+    """The parts, in the order they run; ``experiment``, a measured-values file, joins the
+    comparison table."""
     parts = []
-    for preset in PRESETS:
+    for preset in DEM_PRESETS:
         config = lambda d, p=preset: str(d / "configs" / f"{p}.toml")  # noqa: E731
         parts.append(Part(f"dem-{preset}", "summary.json", (), lambda d, p=preset, c=config: [
             "run", c(d), "--drops", str(drops), "--seed", str(seed), "--out", str(d / f"dem-{p}"), "--resume"],
@@ -60,9 +64,10 @@ def reference_parts(drops, map_drops, seed):
         parts.append(Part(f"map-{preset}", "summary.json", (f"dem-{preset}", f"calibrate-map-{preset}"),
                           lambda d, p=preset: _calibrated_map(d, p, map_drops, seed),
                           f"map at the calibrated c, {preset} board"))
-    runs = [f"{kind}-{p}" for p in PRESETS for kind in ("dem", "map")]
+    runs = [f"{kind}-{p}" for p in PRESETS for kind in ("dem", "map")] + [f"dem-{p}-reference" for p in PRESETS]
+    measured = ["--experiment", str(experiment)] if experiment else []
     parts.append(Part("comparison", "comparison.json", tuple(runs), lambda d: [
-        "compare", *(str(d / r) for r in runs), "--out", str(d / "comparison")], "comparison table"))
+        "compare", *(str(d / r) for r in runs), *measured, "--out", str(d / "comparison")], "comparison table"))
     every = tuple(p.name for p in parts)
     parts.append(Part("report", "report.html", every, lambda d: [
         "report", *(str(d / name) for name in every), "--out", str(d / "report" / "report.html"),
@@ -84,14 +89,14 @@ def write_configs(folder, overrides=None):
     """The two presets (with any overrides) as config files in ``folder/configs``; each
     part runs from these files, so their text is part of its signature."""
     (folder / "configs").mkdir(parents=True, exist_ok=True)
-    for preset in PRESETS:
+    for preset in DEM_PRESETS:
         text = settings_to_toml(load_config(preset, overrides).settings)
         path = folder / "configs" / f"{preset}.toml"
         if not path.exists() or path.read_text() != text:
             write_text_atomic(path, text)
 
 
-def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, overrides=None, say=print):
+def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, overrides=None, say=print, experiment=None):
     """Run (or finish) the reference study in ``folder``.
 
     Parameters
@@ -105,6 +110,8 @@ def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, override
         Config overrides for both presets (e.g. a smaller board for a quick look).
     say : callable
         Where the progress lines go.
+    experiment : Path, optional
+        A measured-values file for the comparison table (e.g. docs/measured-oshman-2002.toml).
 
     Returns
     -------
@@ -117,7 +124,7 @@ def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, override
     record_path = folder / "parts.json"
     record = json.loads(record_path.read_text()) if record_path.exists() else {}
     signatures, outcome = {}, {}
-    parts = reference_parts(drops, map_drops, seed)
+    parts = reference_parts(drops, map_drops, seed, experiment)
     for number, part in enumerate(parts, start=1):
         ready = all(outcome.get(d, {}).get("done") for d in part.depends)
         argv = part.argv(folder) if ready else None

@@ -8,15 +8,12 @@ Points are evaluated one by one and, with a folder, saved as they finish, so a s
 interrupted and resumed.
 """
 
-import json
-import os
-
 import numpy as np
 import xarray as xr
 
 from ..config import load_config
 from ..errors import ConfigError
-from ..io import claim_study_folder, write_text_atomic
+from ..io import append_journal, claim_study_folder, read_journal
 from .factors import check_factors
 from .observables import OBSERVABLES, dem_observables
 
@@ -92,7 +89,7 @@ def run_sensitivity(source, factors, method="morris", samples=10, drops=50, seed
             index = remaining[position]
             done[index] = values
             if folder is not None:  # one line per finished point, in the order they finish
-                _append(folder / "evaluations.jsonl", {"point": index, "outputs": values})
+                append_journal(folder / "evaluations.jsonl", {"point": index, "outputs": values})
             bar.update()
     for index in range(len(points)):
         outputs[index] = done[index]
@@ -163,26 +160,5 @@ def _indices(factors, method, points, outputs, seed):
 def _resume(folder, plan):
     """Finished points of an earlier run of the same study in ``folder``, by index."""
     claim_study_folder(folder, plan, "points.json")
-    done = {}
-    log = folder / "evaluations.jsonl"
-    if log.exists():
-        text = log.read_text()
-        if text and not text.endswith("\n"):  # a line cut by a kill: drop it, that point runs again
-            text = text[: text.rfind("\n") + 1]
-            write_text_atomic(log, text)
-        for line in text.splitlines():
-            try:
-                entry = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            done[int(entry["point"])] = [np.nan if v is None else v for v in entry["outputs"]]
-    return done
-
-
-def _append(path, entry):
-    """One finished point, on disk before the next begins."""
-    with open(path, "a") as stream:
-        stream.write(json.dumps({k: ([None if not np.isfinite(x) else x for x in v] if isinstance(v, list) else v)
-                                 for k, v in entry.items()}) + "\n")
-        stream.flush()
-        os.fsync(stream.fileno())
+    return {int(entry["point"]): [np.nan if v is None else v for v in entry["outputs"]]
+            for entry in read_journal(folder / "evaluations.jsonl")}
