@@ -18,6 +18,8 @@ def galton(*args):
 @pytest.mark.parametrize("args, key", [
     (["map", "--c=-0.3in"], "map.c"),
     (["map", "--c", "0in"], "map.c"),
+    (["map", "--c", "0.3parsec", "--drops", "10"], "map.c"),  # a kick wider than the board
+    (["map", "--sweep", "0.1in:30in:1in", "--drops", "10"], "--sweep"),
     (["map", "--c", "0.3"], "map.c"),
     (["map", "--c", "0.3 parsecz"], "map.c"),
     (["map", "--c", "0.3 kg"], "map.c"),
@@ -395,3 +397,21 @@ def test_map_tables_are_written_on_request_only_for_large_ensembles(tmp_path, mo
         assert (out / "exits.csv").exists() is written
     summary = json.loads((tmp_path / "auto" / "summary.json").read_text())
     assert "ensemble.zarr holds the same numbers" in summary["exits_csv"]
+
+
+def test_drops_trapped_against_a_wall_are_counted_and_said(tmp_path):
+    # The 3 cm board at 70°: its wall pockets are reported before the run, and the drops that
+    # end in them are counted by where they stopped, on the run's last line and in the summary.
+    config = tmp_path / "narrow.toml"
+    config.write_text('[board]\nwidth = "3 cm"\nrows = 30\nangle = "70 deg"\n[release]\nz = "back-plate"\n'
+                      '[dem]\ntime_limit = "4 s"\n')
+    out = tmp_path / "run"
+    status, text, err = galton("run", str(config), "--drops", "40", "--out", str(out), "--no-progress")
+    assert status == 0, err
+    assert "galton: warning: board.width = 3 cm: the outermost pins of odd rows stand 3.094 mm" in err
+    assert "avoids it" in err
+    summary = json.loads((out / "summary.json").read_text())
+    where = summary["not_exited_where"]
+    assert where["at_wall"] > 0 and sum(where.values()) == summary["drops"] - summary["exited"]
+    assert f"{where['at_wall']} at wall" in text.splitlines()[-1]
+    assert "still on the board at the 4 s limit" in text.splitlines()[-1]

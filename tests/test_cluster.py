@@ -141,3 +141,19 @@ def test_cli_runs_on_a_local_cluster_and_refuses_bad_cluster_options(tmp_path, c
         error = capsys.readouterr().err
         assert key in error and len(error.strip().splitlines()) == 1
         assert not out.exists()
+
+
+def test_a_calibration_on_the_cluster_is_the_embedded_one(client):
+    # Each wave's trials go out as tasks; each trial depends on its parameters and the seed
+    # alone, so the trials, the posterior and the confirmation are the embedded ones.
+    from galton.measured import Measurement
+    from galton.studies.calibration import calibrate_dem
+    from galton.studies.factors import parse_factor
+
+    overrides = {"board.rows": 12, "board.width": "6 cm"}
+    measured = [Measurement("residence_time", "residence_time_mean_s", 0.95, 0.02)]
+    factors = [parse_factor("pins.restitution=0.5:0.95")]
+    here = calibrate_dem("njit-90", factors, measured, trials=6, drops=16, overrides=overrides)
+    there = calibrate_dem("njit-90", factors, measured, trials=6, drops=16, overrides=overrides, client=client)
+    assert there["trials"] == here["trials"] and there["best"] == here["best"]
+    assert there["quantities"] == here["quantities"]

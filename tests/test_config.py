@@ -135,3 +135,19 @@ def test_the_calibrated_preset_differs_from_njit_70_only_in_the_fitted_parameter
     assert diff == {("pins", "restitution"), ("pins", "friction"), ("back_plate", "friction")}
     text = preset_path("njit-70-oshman").read_text()
     assert "CALIBRATED" in text and "NOT a default" in text and "galton calibrate dem" in text
+
+
+def test_boards_the_kernel_cannot_resolve_are_refused():
+    # Row spacing below the contact distance: a ball between two rows could reach a third.
+    with pytest.raises(ConfigError, match=r"board.row_spacing.*contact distance a = .*2.381 mm"):
+        load_config("njit-90", {"board.row_spacing": "1.2 mm", "board.pin_pitch": "12 mm", "board.width": "10 cm"})
+    with pytest.raises(ConfigError, match="pins of neighbouring rows overlap"):
+        load_config("njit-90", {"board.lattice": "rectangular", "board.row_spacing": "1.5 mm"})
+    # exactly at the contact distance is resolved (a third row's pin is just out of reach)
+    load_config("njit-90", {"board.lattice": "rectangular", "board.row_spacing": "3/32 in"})
+
+
+def test_a_kick_wider_than_the_board_is_refused():
+    with pytest.raises(ConfigError, match="map.c.*wider than the board"):
+        load_config("njit-90", {"map.c": "0.3 parsec"})
+    load_config("njit-90", {"map.c": "0.9 in"})

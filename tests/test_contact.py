@@ -71,6 +71,16 @@ def test_spring_slider_ignores_normal_slip_and_keeps_tangent():
     assert fz == 0.0 and sz == 0.0
 
 
+def test_spring_turned_with_the_normal_keeps_its_length():
+    # The normal turned by 30° under a stored stretch (a curved pin): the spring is turned into
+    # the new tangent plane whole, not shortened by the projection.
+    tilt = np.deg2rad(30.0)
+    stretch = 1e-6 * np.array([np.cos(tilt), 0.0, np.sin(tilt)])
+    fx, fy, fz, sx, sy, sz = spring_slider(*stretch, 0, 0, 1.0, 0.0, 0.0, 0.0, 1e-3, 100.0, 1.0, 10.0)
+    assert (sx, sy, sz) == pytest.approx((1e-6, 0.0, 0.0), rel=1e-12, abs=1e-18)
+    assert (fx, fy, fz) == pytest.approx((-1e-4, 0.0, 0.0), rel=1e-12, abs=1e-16)
+
+
 def test_zero_friction_gives_zero_force():
     assert spring_slider(1e-6, 0, 0, 0, 0, 1.0, 1.0, 0, 0, 1e-3, 100.0, 0.0, 10.0)[:3] == (0.0, 0.0, 0.0)
 

@@ -40,24 +40,30 @@ def _head_on(board, params, speed, target, integrator="fixed"):
         state[:3] = board.centre_x + 0.5 * board.pin_pitch, -board.row_spacing / 3, 0.5 * board.plate_gap
         state[5] = -speed
         gap = 0.5 * board.plate_gap - 0.5 * board.particle_diameter
-    else:  # the left wall, level with row 0, whose first pin is far from the wall
+    elif target == "wall":  # the left wall, level with row 0, whose first pin is far from the wall
         gap = 1e-4
         state[:3] = 0.5 * board.particle_diameter + gap, 0.0, 0.5 * board.plate_gap
         state[3] = -speed
+    else:  # the right wall, the same way
+        gap = 1e-4
+        state[:3] = board.width - 0.5 * board.particle_diameter - gap, 0.0, 0.5 * board.plate_gap
+        state[3] = speed
     # long enough to touch, bounce and leave; too short to reach anything else
     limit = gap / speed + 2 * params.collision_time
     run = simulate(board, params, state, gravity=np.zeros(3), time_limit=limit, histories=False,
                    integrator=integrator)
     assert run["pin_contacts"][0] == (target == "pin")  # it met what it was aimed at, and nothing else
+    assert run["wall_contacts"][0] == (target in ("wall", "right-wall"))  # each wall's collisions are counted
     final = run["final_state"][0]
-    return {"pin": -final[3], "plate": final[5], "wall": final[3]}[target] / speed
+    return {"pin": -final[3], "plate": final[5], "wall": final[3], "right-wall": -final[3]}[target] / speed
 
 
 #: Three surfaces, three restitutions: each impact must show its own surface's e.
 MIXED = {"pins.restitution": 0.9, "back_plate.restitution": 0.7, "walls.restitution": 0.5}
 
 
-@pytest.mark.parametrize("target, surface", [("pin", "pins"), ("plate", "back_plate"), ("wall", "walls")])
+@pytest.mark.parametrize("target, surface", [("pin", "pins"), ("plate", "back_plate"), ("wall", "walls"),
+                                             ("right-wall", "walls")])
 @pytest.mark.parametrize("speed", SPEEDS)
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test_single_impact_restitution_is_that_surfaces_sqrt_k1_over_k2(reference, speed, target, surface, integrator):
@@ -351,16 +357,22 @@ def test_hybrid_follows_the_fixed_step_trajectory_until_rounding_grows(preset, d
     assert fixed["pin_contacts"].min() >= 2  # and many plate impacts at 70°
     np.testing.assert_array_equal(fixed["pin_contacts"], hybrid["pin_contacts"])
     np.testing.assert_array_equal(fixed["steps"], hybrid["steps"])
-    assert np.abs(fixed["history"][..., :3] - hybrid["history"][..., :3]).max() < 1e-7
-    assert np.abs(fixed["history"][..., 3:6] - hybrid["history"][..., 3:6]).max() < 1e-4
+    apart = np.abs(fixed["history"][..., :3] - hybrid["history"][..., :3]).max()
+    assert apart < 1e-7
+    # a sample taken inside a contact turns a position difference dx into a velocity one of up
+    # to ω dx, ω = sqrt(K1 / m) = π / t_c the contact's own frequency (70°: the ball sits on the plate)
+    omega = np.pi / config.dem.collision_time
+    assert np.abs(fixed["history"][..., 3:6] - hybrid["history"][..., 3:6]).max() < max(1e-4, omega * apart)
 
 
 @pytest.mark.parametrize("preset", ["njit-90", "njit-70"])
 def test_skipping_free_flight_changes_nothing(preset):
     config = galton.load_config(preset)
     start = initial_states(config.board, config.release, 4, 0, 3)
-    fast = simulate(config.board, config.dem, start, time_limit=3.0)
-    exhaustive = simulate(config.board, config.dem, start, time_limit=3.0, skip_free_flight=False)
+    # the fixed step: the presets' hybrid integrator never searches in free flight at all
+    fast = simulate(config.board, config.dem, start, time_limit=3.0, integrator="fixed")
+    exhaustive = simulate(config.board, config.dem, start, time_limit=3.0, skip_free_flight=False,
+                          integrator="fixed")
     assert fast["pin_contacts"].min() > 50
     for name in ("history", "final_state", "steps", "pin_contacts", "exited"):
         np.testing.assert_array_equal(fast[name], exhaustive[name])
@@ -423,3 +435,17 @@ def test_time_limit_reports_not_exited(reference):
     assert not ds.exited.any()
     assert np.allclose(ds.residence_time.values, 0.2, rtol=1e-6)
     assert (ds.n_samples.values == 201).all()
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_the_last_row_of_pins_is_a_row_like_the_others(integrator):
+    # A two-row board; the ball falls through the gap of row 0 straight onto the pin of row 1,
+    # the last row. It must bounce off it, not fall through it.
+    config = galton.load_config("njit-90", {"board.rows": 2, "board.width": "3 cm", "dem.integrator": integrator})
+    board = config.board
+    state = np.zeros(9)
+    state[:3] = board.centre_x + 0.5 * board.pin_pitch + 1e-5, 0.5 * board.row_spacing, 0.5 * board.plate_gap
+    run = simulate(board, config.dem, state, time_limit=2.0, histories=False, integrator=integrator)
+    assert run["pin_contacts"][0] >= 1 and run["exited"][0]
+    # and it left the last row sideways: the pin of row 1, under it, deflected it by more than a contact width
+    assert abs(run["final_state"][0, 0] - state[0]) > board.contact_distance

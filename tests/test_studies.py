@@ -31,6 +31,17 @@ def test_factor_parsing_converts_units_and_refuses_bad_ranges():
             parse_factor(text)
 
 
+def test_sobol_apportions_the_variance_to_the_planted_dominant_parameter():
+    factors = [parse_factor("pins.tangential_restitution=0.3:0.5"), parse_factor("pins.restitution=0.3:0.95")]
+    indices = run_sensitivity("njit-90", factors, method="sobol", samples=8, drops=16, overrides=SMALL)
+    assert indices.sizes["point"] == 32  # N (k + 2)
+    for observable in ("residence_time_mean_s", "vy_mean_m_s"):
+        row = indices.sel(observable=observable)
+        dominant, rival = (row.sel(factor=f) for f in ("pins.restitution", "pins.tangential_restitution"))
+        assert int(dominant["rank"]) == 1 and float(dominant.ST) > 0.7 and float(dominant.S1) > 0.7
+        assert float(rival.ST) < 0.3
+
+
 def test_a_range_that_leaves_physics_is_refused_before_running(tmp_path):
     with pytest.raises(ConfigError, match="pins.restitution"):
         run_sensitivity("njit-90", [parse_factor("pins.restitution=0.5:1.5")], samples=2, drops=8,
@@ -40,23 +51,29 @@ def test_a_range_that_leaves_physics_is_refused_before_running(tmp_path):
 
 def test_morris_ranks_a_planted_dominant_parameter_first_and_resumes(tmp_path):
     # The walls are never reached on this board: their friction cannot matter; the pins'
-    # restitution sets how far and how long the ball bounces.
-    factors = [parse_factor("walls.friction=0.1:0.8"), parse_factor("pins.restitution=0.3:0.95")]
+    # restitution over 0.3-0.95 sets how far and how long the ball bounces; their β₀ over a
+    # narrow 0.3-0.5 matters, but less: a rival with a real, smaller effect.
+    factors = [parse_factor("walls.friction=0.1:0.8"), parse_factor("pins.tangential_restitution=0.3:0.5"),
+               parse_factor("pins.restitution=0.3:0.95")]
     folder = tmp_path / "study"
     whole = run_sensitivity("njit-90", factors, samples=4, drops=16, overrides=SMALL, folder=folder)
-    assert whole.sizes["point"] == 12  # r (k + 1)
+    assert whole.sizes["point"] == 16  # r (k + 1)
     for observable in whole.observable.values:
+        assert float(whole.mu_star.sel(observable=observable, factor="walls.friction")) == 0.0
+    for observable in ("residence_time_mean_s", "vy_mean_m_s"):
         row = whole.sel(observable=observable)
         assert int(row["rank"].sel(factor="pins.restitution")) == 1
-        assert float(row.mu_star.sel(factor="walls.friction")) == 0.0
-        assert float(row.mu_star.sel(factor="pins.restitution")) > 0.0
+        assert int(row["rank"].sel(factor="pins.tangential_restitution")) == 2
+        rival, dominant = (float(row.mu_star.sel(factor=f)) for f in ("pins.tangential_restitution",
+                                                                       "pins.restitution"))
+        assert 0.0 < rival < dominant / 3
     # Cut the log after 5 points (the 6th half written), as a kill would; resume redoes the rest.
     log = folder / "evaluations.jsonl"
     lines = log.read_text().splitlines(keepends=True)
     log.write_text("".join(lines[:5]) + lines[5][:10])
     resumed = run_sensitivity("njit-90", factors, samples=4, drops=16, overrides=SMALL, folder=folder)
     np.testing.assert_array_equal(resumed.outputs.values, whole.outputs.values)
-    assert len(log.read_text().splitlines()) == 12
+    assert len(log.read_text().splitlines()) == 16
     with pytest.raises(ConfigError, match="another study"):
         run_sensitivity("njit-90", factors, samples=4, drops=17, overrides=SMALL, folder=folder)
     assert json.loads((folder / "points.json").read_text())["drops"] == 16

@@ -32,7 +32,18 @@ def test_height_study_command_on_the_dem_reports_walls_and_resumes(tmp_path):
     assert main(argv) == 0
     summary = json.loads((out / "height.json").read_text())
     assert [h["rows"] for h in summary["heights"]] == [6, 12]
-    assert all("drops_touching_walls" in h for h in summary["heights"]) and (out / "height.png").exists()
+    assert (out / "height.png").exists()
+    # each height's numbers are its own ensemble's: the 1h board run alone gives them
+    from galton.dem.runner import run_dem
+
+    alone = run_dem(load_config("njit-90", {"board.rows": 6, "board.width": "5 cm"}), drops=10, seed=0,
+                    histories=False)
+    first = summary["heights"][0]
+    assert first["drops_touching_walls"] == int((alone.wall_contacts.values > 0).sum())
+    exited = alone.exited.values.astype(bool)
+    assert first["exit_std"] == pytest.approx(np.std((alone.exit_x - alone.release_x).values[exited], ddof=1),
+                                              rel=1e-9)
+    assert summary["heights"][1]["width"] == pytest.approx(0.05 * np.sqrt(2))
     (out / "height_1.json").write_text((out / "height_1.json").read_text().replace('"multiple": 1', '"multiple": 1 '))
     stamp = (out / "height_2.json").stat().st_mtime_ns
     assert main(argv) == 0  # the finished heights are reused, not run again
@@ -74,7 +85,12 @@ def test_convergence_command_on_a_dem_run(tmp_path):
     summary = json.loads((out / "convergence.json").read_text())
     assert [s["drops"] for s in summary["subsets"]] == [10, 20, 24]
     assert {"exit_std", "residence_time", "D_msd", "D_vacf", "D_variance"} <= set(summary["subsets"][0])
-    assert "ergodicity_ratio" in summary and (out / "ergodicity.png").exists() and (out / "convergence.png").exists()
+    assert (out / "ergodicity.png").exists() and (out / "convergence.png").exists()
+    # the last subset is the whole run: its numbers are the run's own
+    whole = json.loads((run / "summary.json").read_text())
+    assert summary["subsets"][-1]["exit_std"] == pytest.approx(whole["exit_std_m"], rel=1e-9)
+    assert summary["subsets"][-1]["residence_time"] == pytest.approx(whole["residence_time_mean_s"], rel=1e-9)
+    assert np.isfinite(summary["ergodicity_ratio"]) and summary["ergodicity_ratio_stderr"] > 0
 
 
 def test_matching_windows_finds_each_run_of_matches():

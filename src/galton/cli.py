@@ -59,7 +59,10 @@ def cmd_map(args):
     analysis = _analysis_options(args, rows=True)
     _check_device_here(args, args.device, "--device")
     if args.sweep:
+        from .map_model import check_kick
+
         c_values = _sweep_values(args.sweep)
+        check_kick(c_values[-1], board, "--sweep")
         with _cluster(args) as client, locked_folder(args.out or f"out/map-{config.name}", "sweep") as out:
             started = time.perf_counter()
             sweep = c_sweep(board, release, c_values, params.drops, params.seed, client, args.device)
@@ -113,8 +116,25 @@ def cmd_run(args):
 
     check_ensemble_memory(config.dem_drops)
     _check_device_here(args, config.dem.device, "dem.device")
+    _warn_of_wall_pockets(config.board)
     with _cluster(args) as client, locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
         return _dem_run(config, args, analysis, out, client)
+
+
+def _warn_of_wall_pockets(board):
+    """One line on stderr where a side wall and its outermost pins can hold a ball."""
+    from .geometry import pocket_free_width, wall_pockets
+
+    pockets = wall_pockets(board)
+    if pockets:
+        first = pockets[0]
+        rows = "even" if first["parity"] == 0 else "odd"
+        width = pocket_free_width(board)
+        cure = f"a board.width of {width * 100:.5g} cm avoids it" if width else "no nearby width avoids it"
+        print(f"galton: warning: board.width = {board.width * 100:.5g} cm: the outermost pins of {rows} rows stand "
+              f"{first['distance'] * 1e3:.4g} mm from the {'walls' if len(pockets) > 1 else first['wall'] + ' wall'}, "
+              f"a {first['gap'] * 1e3:.3g} mm gap narrower than the ball ({board.particle_diameter * 1e3:.4g} mm), "
+              f"where a ball can come to rest against the wall; {cure}", file=sys.stderr)
 
 
 def _replay(args):
@@ -178,13 +198,24 @@ def _dem_run(config, args, analysis, out, client=None):
         sys.stderr.write(f"galton: interrupted during the analysis; every drop is saved in {out}: "
                          f"`galton analyze {out}` finishes it\n")
         return 130
+    stuck = _where_stuck(summary, config.dem.time_limit)
     if "residence_time_mean_s" not in summary:
         print(f"DEM: {summary['exited']} of {summary['drops']} drops exited before the time limit "
-              f"({config.dem.time_limit:g} s), too few to analyse; wrote {out}")
+              f"({config.dem.time_limit:g} s), too few to analyse{stuck}; wrote {out}")
         return 0
-    print(f"DEM: {summary['exited']} of {summary['drops']} drops exited; residence {summary['residence_time_mean_s']:.3g} s; "
-          f"exit σ = {summary['exit_std_m'] * 100:.3g} cm; wrote {out}")
+    print(f"DEM: {summary['exited']} of {summary['drops']} drops exited{stuck}; residence "
+          f"{summary['residence_time_mean_s']:.3g} s; exit σ = {summary['exit_std_m'] * 100:.3g} cm; wrote {out}")
     return 0
+
+
+def _where_stuck(summary, time_limit):
+    """Where the drops still on the board stopped, for the run's last line ('' if none)."""
+    where = summary.get("not_exited_where")
+    if not where:
+        return ""
+    said = ", ".join(f"{count} {name.replace('_', ' ')}" for name, count in where.items() if count)
+    return (f" ({summary['drops'] - summary['exited']} still on the board at the {time_limit:g} s limit: {said}; "
+            "the analyses use the exited drops)")
 
 
 def cmd_analyze(args):
@@ -555,7 +586,10 @@ def cmd_calibrate_map(args):
         target = _positive_option(given[0], text, "area" if args.slope else "length")
         target_error = 0.0
         source = f"{given[0]} {text}"
+    from .map_model import check_kick
+
     c_values = _sweep_values(args.range, "--range")
+    check_kick(c_values[-1], config.board, "--range")
     if args.drops < 8:
         raise ConfigError("--drops", args.drops, "at least 8 drops per c are needed")
     with _cluster(args) as client, locked_folder(args.out or f"out/calibrate-map-{config.name}",

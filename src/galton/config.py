@@ -18,7 +18,7 @@ from pathlib import Path
 from .dem.params import DEVICES, INTEGRATORS, SURFACES, DemParams, make_dem_params, make_surface
 from .errors import ConfigError
 from .geometry import LATTICES, Board
-from .map_model import MapParams
+from .map_model import MapParams, check_kick
 from .release import RELEASE_Z, Release
 from .rng import MAX_SEED
 from .units import to_si
@@ -232,6 +232,7 @@ def build_config(settings, name=""):
         surfaces[surface] = make_surface(surface, **{k: v for k, v in values.items() if v is not None})
     dem = make_dem_params(particle_diameter, surfaces, **{k: v for k, v in dem_kwargs.items() if v is not None})
     map_params = MapParams(c=get("map", "c"), drops=get("map", "drops", 10000), seed=get("map", "seed", 0))
+    check_kick(map_params.c, board)
     return Config(board=board, release=release, dem=dem, map=map_params,
                   dem_drops=get("dem", "drops", 1500), dem_seed=get("dem", "seed", 0),
                   settings=copy.deepcopy(settings), name=name)

@@ -128,6 +128,49 @@ class Board:
         return pins[np.lexsort((pins[:, 1], pins[:, 0]))]
 
 
+def wall_pockets(board):
+    """Where a side wall and the outermost pins of a row form a pocket a ball can rest in.
+
+    A ball touching a wall has its centre a radius R from it. An outermost pin whose centre
+    stands d from the wall, with R < d < R + a, holds it: the ball rests on the pin's wall
+    side, the pin pushes it towards the wall and the wall pushes back, and the gap between
+    pin and wall, d - d_p / 2, is narrower than the ball. (With d <= R the ball rolls off the
+    pin away from the wall; with d >= R + a it falls through the gap.)
+
+    Returns
+    -------
+    list of dict
+        One per (wall, row parity) that forms a pocket: ``wall`` ("left"/"right"),
+        ``parity`` (0 even rows, 1 odd), ``distance`` d and ``gap`` (m).
+    """
+    radius = 0.5 * board.particle_diameter
+    found = []
+    for parity in (0, 1) if board.rows > 1 else (0,):
+        k_low, k_high = board.row_pin_range(parity)
+        if k_high < k_low:
+            continue
+        for wall, x in (("left", board.centre_x + (k_low + parity * board.row_offset) * board.pin_pitch),
+                        ("right", board.width - board.centre_x
+                         - (k_high + parity * board.row_offset) * board.pin_pitch)):
+            if radius < x < radius + board.contact_distance:
+                found.append({"wall": wall, "parity": parity, "distance": float(x),
+                              "gap": float(x - 0.5 * board.pin_diameter)})
+    return found
+
+
+def pocket_free_width(board, step=1e-5):
+    """The board width nearest ``board.width`` (m, within one pin pitch, to ``step``) at
+    which no wall pocket forms (see :func:`wall_pockets`), or None."""
+    import dataclasses
+
+    for n in range(1, int(board.pin_pitch / step) + 1):
+        for width in (board.width + n * step, board.width - n * step):
+            trial = dataclasses.replace(board, width=width)
+            if width > board.particle_diameter and not wall_pockets(trial):
+                return float(width)
+    return None
+
+
 def validate_board(board):
     """Refuse a board that cannot be built or that a particle cannot pass through.
 
@@ -162,6 +205,17 @@ def validate_board(board):
                 f"the diagonal gap between pins of neighbouring rows is {diagonal_gap * 1e3:.4g} mm, "
                 f"{(d_b - diagonal_gap) * 1e3:.4g} mm narrower than the particle ({d_b * 1e3:.4g} mm)",
             )
+    contact = 0.5 * (board.pin_diameter + d_b)
+    if board.lattice == "rectangular" and board.row_spacing <= board.pin_diameter:
+        raise ConfigError("board.row_spacing", _metres(board.row_spacing),
+                          f"the pins of neighbouring rows overlap (pin diameter {board.pin_diameter * 1e3:.4g} mm)")
+    if board.row_spacing < contact:
+        # A ball between rows n and n + 1 is at least s from the pins of rows n - 1 and n + 2,
+        # so the kernel's two candidates suffice exactly when s >= a.
+        raise ConfigError("board.row_spacing", _metres(board.row_spacing),
+                          f"below the contact distance a = (d_p + d_b) / 2 = {contact * 1e3:.4g} mm: a ball between "
+                          "two rows could touch a pin of a third, which the kernel does not look for; use a row "
+                          f"spacing of at least {contact * 1e3:.4g} mm")
     if board.plate_gap <= d_b:
         raise ConfigError(
             "board.plate_gap", _metres(board.plate_gap),

@@ -35,6 +35,14 @@ PERIOD_TOLERANCE = 1e-6
 DRIFT_STRAIGHTNESS = 0.8
 
 
+def check_kick(c, board, key="map.c"):
+    """Refuse a kick amplitude ``c`` (m) wider than the board: one kick would throw every drop
+    off it in one row, and the exit histogram would need more bins than drops could fill."""
+    if c > board.width:
+        raise ConfigError(key, f"{c:g} m", f"a kick wider than the board ({board.width * 100:.4g} cm) throws every "
+                          "drop off it in one row; the reference study's c is 0.015-0.9 in")
+
+
 @dataclass(frozen=True)
 class MapParams:
     """Map-model settings.

@@ -138,6 +138,38 @@ def _analyze_map(ds, fit_window, convention, residence_time, bin_width):
     return summary, curves
 
 
+def where_stopped(ds):
+    """Where the drops still on the board at the time limit are, so that none leaves the
+    statistics unseen: ``at_wall`` (the centre within 1 % of a radius of touching a side
+    wall), ``on_pin`` (within 1 % of the contact distance of a pin centre; known from the
+    histories' last sample), ``elsewhere``, and ``unknown`` (off the walls, in a run without
+    histories)."""
+    a = ds.attrs
+    stuck = ~ds.exited.values.astype(bool)
+    radius = 0.5 * float(a["particle_diameter_m"])
+    x = ds.exit_x.values[stuck] + float(a["centre_x_m"])
+    from_wall = np.minimum(x, float(a["width_m"]) - x)
+    at_wall = from_wall <= 1.01 * radius
+    counts = {"at_wall": int(at_wall.sum()), "on_pin": 0, "elsewhere": 0, "unknown": 0}
+    if "y" not in ds:
+        counts["unknown"] = int((~at_wall).sum())
+        return counts
+    y_history = ds.y.values[stuck]
+    last = np.where(np.isfinite(y_history), np.arange(y_history.shape[1]), -1).max(axis=1)
+    y = y_history[np.arange(len(last)), np.maximum(last, 0)]
+    spacing, pitch = float(a["row_spacing_m"]), float(a["pin_pitch_m"])
+    nearest = np.full(len(x), np.inf)
+    for step in (0, 1):  # the rows just above and just below the ball
+        row = np.clip(np.floor(-y / spacing) + step, 0, int(a["rows"]) - 1)
+        offset = x - float(a["centre_x_m"]) - (row % 2) * float(a["row_offset"]) * pitch
+        nearest = np.minimum(nearest, np.hypot(offset - pitch * np.rint(offset / pitch), y + row * spacing))
+    below = -y > (int(a["rows"]) - 1) * spacing + float(a["contact_distance_m"])
+    on_pin = ~at_wall & (nearest <= 1.01 * float(a["contact_distance_m"])) & ~below
+    counts["on_pin"] = int(on_pin.sum())
+    counts["elsewhere"] = int((~at_wall & ~on_pin).sum())
+    return counts
+
+
 def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
     exited = ds.exited.values.astype(bool)
     n_exited = int(exited.sum())
@@ -152,6 +184,8 @@ def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
     }
     if "wall_contacts" in ds:  # drops whose spread the side walls cut short
         summary["drops_touching_walls"] = int((ds.wall_contacts.values > 0).sum())
+    if n_exited < summary["drops"]:
+        summary["not_exited_where"] = where_stopped(ds)
     curves = {}
     if n_exited < 2:
         summary["skipped"] = {"all": f"{n_exited} of {summary['drops']} drops exited before the time limit: "
