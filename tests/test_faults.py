@@ -155,3 +155,37 @@ def test_interrupt_while_a_writer_thread_still_fills_the_folder_is_reported_as_t
     writer.join()
     remove_partial_outputs(tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_kill_in_the_middle_of_the_simulation_loses_no_finished_drop(tmp_path):
+    import numpy as np
+    import zarr
+
+    config = tmp_path / "small.toml"
+    config.write_text('[board]\nrows = 30\nwidth = "10 cm"\n')
+    drops = 48
+    run = ["run", str(config), "--drops", str(drops), "--batch-size", "1", "--no-progress"]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    reference = start(*run, "--out", str(whole))
+    assert reference.wait(timeout=600) == 0, reference.stderr.read()
+    process = start(*run, "--out", str(cut))
+    store, seen = cut / "ensemble.zarr", 0
+    deadline = time.monotonic() + 300
+    while process.poll() is None and time.monotonic() < deadline:
+        if store.exists():
+            try:
+                seen = int(np.sum(zarr.open_group(str(store), mode="r")["completed"][:]))
+            except Exception:  # the store is being made: look again
+                seen = 0
+            if 0 < seen < drops:
+                break
+        time.sleep(0.01)
+    process.send_signal(signal.SIGKILL)
+    process.communicate(timeout=600)
+    assert 0 < seen < drops, f"the kill did not land mid-simulation ({seen} of {drops} drops stored)"
+    kept = int(np.sum(zarr.open_group(str(store), mode="r")["completed"][:]))
+    assert seen <= kept < drops  # what was stored stays stored; the run was cut short
+    final = start(*run, "--out", str(cut), "--resume")
+    _, err = final.communicate(timeout=600)
+    assert final.returncode == 0, err
+    assert compare_ensembles(load_ensemble(whole / "ensemble.zarr"), load_ensemble(cut / "ensemble.zarr")) == {}

@@ -7,7 +7,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from galton import load_config
-from galton.config import SCHEMA
+from galton.config import SCHEMA, preset_settings
 from galton.errors import ConfigError
 
 UNITS = ["m", "mm", "cm", "in", "s", "ms", "kg/m^3", "N/m", "m/s", "s/m", "deg", "%", "", "parsec", "kg"]
@@ -19,21 +19,54 @@ KEYS = st.sampled_from([f"{section}.{key}" for section, keys in SCHEMA.items() f
                         if key not in ("drops", "rows")])
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.dictionaries(KEYS, VALUES, min_size=1, max_size=3))
-@example({"cover_plate.restitution": 3.650809563563956e-306})  # e² underflowed: K1 / e² divided by zero
-@example({"dem.max_overlap": 3.650809563563956e-306})  # the stiffness overflowed
-def test_any_config_builds_or_is_refused_with_its_key(overrides):
+def _near_preset(key, factor):
+    """The preset's own value of ``key`` scaled by ``factor`` (units kept): a plausible edit."""
+    value = PRESET.get(key)
+    if isinstance(value, bool) or value is None:
+        return value
+    if isinstance(value, int):
+        return max(1, int(value * factor))
+    if isinstance(value, float):
+        return value * factor
+    number, _, unit = str(value).partition(" ")
+    top, _, bottom = number.partition("/")
     try:
-        config = load_config("njit-90", overrides)
-    except ConfigError as error:
-        assert error.key  # a key, a value and a reason; never another exception
-        return
-    dem, board = config.dem, config.board
-    for value in (dem.mass, dem.stiffness, dem.time_step, dem.sample_interval, dem.time_limit, board.width,
-                  board.plate_gap, board.pin_pitch, board.angle, config.release.offset, config.map.c):
-        assert math.isfinite(value)
-    assert all(math.isfinite(v) for v in dem.surface_table().ravel())
+        return f"{float(top) / float(bottom or 1) * factor!r} {unit}".strip()
+    except ValueError:  # a word such as "triangular": kept
+        return value
+
+
+PRESET = {f"{section}.{key}": v for section, keys in preset_settings("njit-90").items() for key, v in keys.items()}
+#: Either wild values, or plausible edits of the preset's (so that a fair share of draws builds).
+OVERRIDES = st.one_of(st.dictionaries(KEYS, VALUES, min_size=1, max_size=3),
+                      st.lists(st.builds(lambda k, f: (k, _near_preset(k, f)), KEYS, st.floats(0.5, 2.0)),
+                               min_size=1, max_size=3).map(dict))
+
+
+def test_any_config_builds_or_is_refused_with_its_key():
+    built = []
+
+    @settings(max_examples=300, deadline=None)
+    @given(OVERRIDES)
+    @example({"cover_plate.restitution": 3.650809563563956e-306})  # e² underflowed: K1 / e² divided by zero
+    @example({"dem.max_overlap": 3.650809563563956e-306})  # the stiffness overflowed
+    def check(overrides):
+        try:
+            config = load_config("njit-90", overrides)
+        except ConfigError as error:
+            assert error.key  # a key, a value and a reason; never another exception
+            built.append(False)
+            return
+        built.append(True)
+        dem, board = config.dem, config.board
+        for value in (dem.mass, dem.stiffness, dem.time_step, dem.sample_interval, dem.time_limit, board.width,
+                      board.plate_gap, board.pin_pitch, board.angle, config.release.offset, config.map.c):
+            assert math.isfinite(value)
+        assert all(math.isfinite(v) for v in dem.surface_table().ravel())
+
+    check()
+    # a test that passes when every draw is refused tests only the refusals
+    assert sum(built) >= 0.25 * len(built), f"{sum(built)} of {len(built)} drawn configs built"
 
 
 # --- the command line: any flags either run to finite outputs or are refused on one line ---

@@ -116,8 +116,8 @@ def cmd_run(args):
 
     check_ensemble_memory(config.dem_drops)
     _check_device_here(args, config.dem.device, "dem.device")
-    _warn_of_wall_pockets(config.board)
     with _cluster(args) as client, locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
+        _warn_of_wall_pockets(config.board)  # once the request is accepted: a refusal stays one line
         return _dem_run(config, args, analysis, out, client)
 
 

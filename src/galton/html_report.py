@@ -174,7 +174,16 @@ def _study_facts(summary, kind):
         extra = "".join(f"<p>{html.escape(o)}: {html.escape(' > '.join(e['ranking']))}</p>"
                         for o, e in summary.get("indices", {}).items())
     elif kind == "calibration":
-        extra = "".join(f"<p>{html.escape(k)} = {v:.4g}</p>" for k, v in summary.get("best", {}).items())
+        extra = "".join(f"<p>{html.escape(k)} = {v:.4g} (95 % {summary['intervals_95'][k]['low']:.4g} to "
+                        f"{summary['intervals_95'][k]['high']:.4g})</p>" for k, v in summary.get("best", {}).items())
+        extra += "".join(f"<p>{html.escape(d['text'])}</p>" for d in summary.get("directions", []))
+    elif kind == "prediction":
+        verdicts = summary.get("measured") or {}
+        extra = "".join(
+            f"<p>{html.escape(name)}: {e['median']:.4g} (95 % {e['low95']:.4g} to {e['high95']:.4g})"
+            + (f"; measured {verdicts[name]['measured']:.4g}, z = {verdicts[name]['z']:+.2f}" if name in verdicts
+               else "") + "</p>"
+            for name, e in summary.get("quantities", {}).items() if e.get("median") is not None)
     return f"<table><tr><th>entry (SI units)</th><th>value</th></tr>{rows}</table>{extra}"
 
 
