@@ -78,15 +78,19 @@ def test_restitution_is_independent_of_stiffness(reference):
     assert _head_on(reference.board, soft, 0.5, "pin") == pytest.approx(0.8, rel=0.01)
 
 
-def test_plate_material_leaves_pin_impacts_unchanged(reference):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_plate_material_leaves_pin_impacts_unchanged(reference, integrator):
     board, params = reference.board, reference.dem
     other = _dem(dem={"back_plate.restitution": 0.5, "back_plate.friction": 0.1,
                       "back_plate.tangential_restitution": -0.5, "back_plate.rolling_viscosity": "2 s/m"})
-    assert _oblique(board, params, "pin", 0.5) == _oblique(board, other, "pin", 0.5)  # bit for bit
-    assert _oblique(board, params, "plate", 0.5) != _oblique(board, other, "plate", 0.5)
+    same = (_oblique(board, params, "pin", 0.5, integrator=integrator),
+            _oblique(board, other, "pin", 0.5, integrator=integrator))
+    assert same[0] == same[1]  # bit for bit
+    assert _oblique(board, params, "plate", 0.5, integrator=integrator) != \
+        _oblique(board, other, "plate", 0.5, integrator=integrator)
 
 
-def _oblique(board, params, target, psi, normal_speed=0.1):
+def _oblique(board, params, target, psi, normal_speed=0.1, integrator=None):
     """Tangential restitution β = -u'/u of the contact point and normal restitution of one
     impact on ``target`` at ψ = u/v_n (no spin before), with gravity off."""
     radius = 0.5 * board.particle_diameter
@@ -104,7 +108,7 @@ def _oblique(board, params, target, psi, normal_speed=0.1):
     contact_time = 0.5 * (1 + params.surfaces[{"pin": "pins", "plate": "back_plate", "wall": "walls"}[target]]
                           .restitution) * params.collision_time
     run = simulate(board, params, state, gravity=np.zeros(3), time_limit=gap / normal_speed + 1.1 * contact_time,
-                   histories=False)
+                   histories=False, integrator=integrator)
     assert run["pin_contacts"][0] == (target == "pin")
     v, w = run["final_state"][0, 3:6], run["final_state"][0, 6:9]
     normal = {"pin": np.array([-1.0, 0, 0]), "plate": np.array([0, 0, 1.0]), "wall": np.array([1.0, 0, 0])}[target]
@@ -119,8 +123,9 @@ def _walton(material, psi):
     return min(material.tangential_restitution, -1 + 3.5 * material.friction * (1 + material.restitution) / psi)
 
 
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("target, surface", [("pin", "pins"), ("plate", "back_plate"), ("wall", "walls")])
-def test_oblique_impacts_follow_the_three_regimes(reference, target, surface):
+def test_oblique_impacts_follow_the_three_regimes(reference, target, surface, integrator):
     params = reference.dem
     material = params.surfaces[surface]
     # Sliding throughout starts where the spring meets the Coulomb limit at once, μ K1 / k_t < ψ.
@@ -129,18 +134,20 @@ def test_oblique_impacts_follow_the_three_regimes(reference, target, surface):
     # to first order in dt; the latching spring's e is untouched.
     sticking = sliding / 160
     fine = _dem(dem={"dem.steps_per_collision": 160})
-    beta, e = _oblique(reference.board, fine, target, sticking)
+    beta, e = _oblique(reference.board, fine, target, sticking, integrator=integrator)
     assert beta == pytest.approx(material.tangential_restitution, abs=0.01)
     assert e == pytest.approx(material.restitution, rel=2e-3)
-    coarse_error = _oblique(reference.board, params, target, sticking)[0] - material.tangential_restitution
+    coarse = _oblique(reference.board, params, target, sticking, integrator=integrator)[0]
+    coarse_error = coarse - material.tangential_restitution
     assert abs(beta - material.tangential_restitution) < abs(coarse_error) / 4  # converging in dt
     # Sliding throughout (and the slip never stops, β < 0): exactly the Coulomb line.
     for psi in (1.2 * sliding, 2 * sliding, 3 * sliding):
         assert _walton(material, psi) < 0
-        assert _oblique(reference.board, params, target, psi)[0] == pytest.approx(_walton(material, psi), abs=2e-3)
+        beta = _oblique(reference.board, params, target, psi, integrator=integrator)[0]
+        assert beta == pytest.approx(_walton(material, psi), abs=2e-3)
     # In between, partial slip: β falls from β₀ towards the sliding line as ψ grows, never above either.
     psis = np.linspace(0.05, sliding, 12)
-    betas = np.array([_oblique(reference.board, fine, target, psi)[0] for psi in psis])
+    betas = np.array([_oblique(reference.board, fine, target, psi, integrator=integrator)[0] for psi in psis])
     assert np.all(np.diff(betas) < 1e-3)
     assert np.all(betas <= np.array([_walton(material, psi) for psi in psis]) + 0.01)
     assert betas[-1] < material.tangential_restitution - 0.1  # slip matters there
@@ -220,11 +227,13 @@ def test_free_fall_matches_the_analytic_parabola(reference, integrator):
     assert np.all(history[airborne, 0] == np.float32(start[0, 0]))
 
 
-def test_tilted_board_presses_on_the_back_plate():
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_tilted_board_presses_on_the_back_plate(integrator):
     config = galton.load_config("njit-70")
     release = dataclasses.replace(config.release, height=0.005)
     start = initial_states(config.board, release, 0, 0, 1)
-    history = simulate(config.board, config.dem, start, time_limit=0.02)["history"][0].astype(float)
+    history = simulate(config.board, config.dem, start, time_limit=0.02,
+                       integrator=integrator)["history"][0].astype(float)
     # before the first pin, the plate carries m g cos θ: overlap oscillates about its static value
     static = config.dem.mass * 9.80665 * np.cos(np.radians(70)) / config.dem.stiffness
     overlap = 0.5 * config.board.particle_diameter - history[:, 2]
@@ -263,7 +272,8 @@ def test_ball_rolls_down_the_back_plate_at_five_sevenths_g(rolling_viscosity, in
     assert np.abs(history[5:, 4] + radius * history[5:, 6]).max() < 1e-3  # contact point at rest
 
 
-def test_ball_released_just_off_a_pin_top_rolls_off(reference):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_ball_released_just_off_a_pin_top_rolls_off(reference, integrator):
     # Viscous rolling resistance vanishes at rest: a ball 10 µm off the top of a pin, held by
     # friction so that it rolls, cannot stay there (a constant torque μ_r R N would hold it
     # for tilts below arctan μ_r).
@@ -271,16 +281,17 @@ def test_ball_released_just_off_a_pin_top_rolls_off(reference):
                                             "release.height": "0 mm"})
     start = initial_states(config.board, config.release, 0, 0, 1)
     start[0, 0] = config.board.centre_x + 1e-5
-    run = simulate(config.board, config.dem, start, time_limit=0.5)
+    run = simulate(config.board, config.dem, start, time_limit=0.5, integrator=integrator)
     history = run["history"][0, : run["samples"][0]].astype(float)
     assert np.abs(history[:, 0] - config.board.centre_x).max() > config.board.contact_distance
     assert run["pin_contacts"][0] >= 2
 
 
-def test_zero_friction_leaves_rotation_untouched(reference, frictionless):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_zero_friction_leaves_rotation_untouched(reference, frictionless, integrator):
     start = initial_states(reference.board, reference.release, 0, 0, 2)
     start[1, 6:9] = 3.0, -5.0, 7.0  # a spinning ball keeps its spin
-    run = simulate(reference.board, frictionless, start, time_limit=1.0)
+    run = simulate(reference.board, frictionless, start, time_limit=1.0, integrator=integrator)
     assert run["pin_contacts"].min() > 10
     history = run["history"]
     assert np.all(history[0, :, 6:9] == 0.0)
@@ -325,13 +336,14 @@ def _ensemble_stats(config, drops, steps_per_collision, integrator="fixed"):
             pins.mean(), pins.std(ddof=1) / np.sqrt(drops))
 
 
-def test_halving_dt_changes_ensemble_by_less_than_its_errors():
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_halving_dt_changes_ensemble_by_less_than_its_errors(integrator):
     config = galton.load_config("njit-90", {"board.rows": 30, "board.width": "20 cm"})
-    coarse = _ensemble_stats(config, 200, 20)
-    fine = _ensemble_stats(config, 200, 40)
-    for value in (0, 2):  # mean residence time, exit σ
+    coarse = _ensemble_stats(config, 600, 20, integrator)
+    fine = _ensemble_stats(config, 600, 40, integrator)
+    for value in (0, 2):  # mean residence time, exit σ (2.5 combined errors: 1 % by chance each)
         combined = np.hypot(coarse[value + 1], fine[value + 1])
-        assert abs(coarse[value] - fine[value]) < 2 * combined
+        assert abs(coarse[value] - fine[value]) < 2.5 * combined
 
 
 @pytest.mark.parametrize("preset", ["njit-90", "njit-70"])
