@@ -31,6 +31,25 @@ def test_factor_parsing_converts_units_and_refuses_bad_ranges():
             parse_factor(text)
 
 
+def test_sobol_indices_of_the_ishigami_function_are_its_known_ones():
+    # y = sin x1 + 7 sin² x2 + 0.1 x3⁴ sin x1 on [-π, π]³ (Ishigami & Homma 1990): S1 = 0.3139,
+    # 0.4424, 0 and ST = 0.5576, 0.4424, 0.2437, in closed form. galton's sampler and index
+    # computation, fed the function instead of DEM ensembles, must give them.
+    from SALib.test_functions import Ishigami
+
+    from galton.studies.observables import OBSERVABLES
+    from galton.studies.sensitivity import _indices, sample_points
+
+    factors = [Factor(f"x{i}", -np.pi, np.pi) for i in (1, 2, 3)]
+    points = sample_points(factors, "sobol", 1024, 0)
+    outputs = np.repeat(Ishigami.evaluate(points)[:, None], len(OBSERVABLES), axis=1)
+    indices = _indices(factors, "sobol", points, outputs, 0).isel(observable=0)
+    np.testing.assert_allclose(indices.S1.values, [0.3139, 0.4424, 0.0], atol=0.03)
+    np.testing.assert_allclose(indices.ST.values, [0.5576, 0.4424, 0.2437], atol=0.03)
+    assert list(indices["rank"].values) == [1, 2, 3]
+    assert np.all(indices.S1_conf.values < 0.1)
+
+
 def test_sobol_apportions_the_variance_to_the_planted_dominant_parameter():
     factors = [parse_factor("pins.tangential_restitution=0.3:0.5"), parse_factor("pins.restitution=0.3:0.95")]
     indices = run_sensitivity("njit-90", factors, method="sobol", samples=8, drops=16, overrides=SMALL)
