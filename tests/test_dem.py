@@ -461,3 +461,22 @@ def test_the_last_row_of_pins_is_a_row_like_the_others(integrator):
     assert run["pin_contacts"][0] >= 1 and run["exited"][0]
     # and it left the last row sideways: the pin of row 1, under it, deflected it by more than a contact width
     assert abs(run["final_state"][0, 0] - state[0]) > board.contact_distance
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_a_vertical_board_presses_nothing_on_the_back_plate(integrator):
+    # θ = 90°: gravity across the plates is exactly 0 (not cos(π/2) = 6e-17), so a ball
+    # released on the back plate never presses on it (no contact to step: the hybrid jumps as
+    # with the mid-gap release), and its in-plane motion is the mid-gap release's.
+    assert galton.load_config("njit-90").board.gravity()[2] == 0.0
+    assert galton.load_config("njit-70").board.gravity()[2] == pytest.approx(-9.80665 * np.cos(np.radians(70)))
+    runs = {}
+    for z in ("back-plate", "mid-gap"):
+        config = galton.load_config("njit-90", {"release.z": z, "board.rows": 20, "board.width": "10 cm"})
+        start = initial_states(config.board, config.release, 0, 0, 4)
+        runs[z] = simulate(config.board, config.dem, start, integrator=integrator)
+    plate = runs["back-plate"]["history"]
+    radius = 0.5 * galton.load_config("njit-90").board.particle_diameter
+    assert np.all((plate[:, :, 2] == np.float32(radius)) | np.isnan(plate[:, :, 2]))
+    np.testing.assert_array_equal(plate[:, :, :2], runs["mid-gap"]["history"][:, :, :2])
+    np.testing.assert_array_equal(runs["back-plate"]["steps"], runs["mid-gap"]["steps"])

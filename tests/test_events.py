@@ -101,3 +101,13 @@ def test_next_contact_time_matches_a_fine_search_on_random_flights(preset, gravi
             hits += 1
             assert _touching_at(state, gravity, board, exit_y, found + TOLERANCE)  # and not early
     assert hits > 30  # most random flights meet something within 20 ms
+
+
+def test_a_zero_gap_that_opens_or_stays_is_no_contact():
+    from galton.dem.events import first_crossing
+
+    assert first_crossing(0.0, -1e-3, 0.0) == 0.0  # closing: contact now
+    assert first_crossing(0.0, 0.0, -9.8) == 0.0  # pressed by gravity: contact now
+    assert first_crossing(-1e-9, 1.0, 0.0) == 0.0  # overlapping
+    assert first_crossing(0.0, 0.0, 0.0) == np.inf  # resting with no force across: never
+    assert first_crossing(0.0, 1.0, -9.8) == pytest.approx(2 * 1.0 / 9.8)  # leaving: back when it lands

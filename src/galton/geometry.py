@@ -89,8 +89,11 @@ class Board:
         return -rows * self.row_spacing
 
     def gravity(self, g=STANDARD_GRAVITY):
-        """Gravity in board coordinates, ``g (0, -sin θ, -cos θ)`` (m/s²), shape (3,)."""
-        return g * np.array([0.0, -np.sin(self.angle), -np.cos(self.angle)])
+        """Gravity in board coordinates, ``g (0, -sin θ, -cos θ)`` (m/s²), shape (3,); exactly
+        0 across the plates at θ = 90° (floating point leaves cos(π/2) = 6e-17, which would
+        press a ball on the back plate by a sub-femtometre overlap at every step)."""
+        normal = np.cos(self.angle)
+        return g * np.array([0.0, -np.sin(self.angle), 0.0 if abs(normal) < 1e-12 else -normal])
 
     def in_plane_gravity(self, g=STANDARD_GRAVITY):
         """``g∥ = g sin θ`` (m/s²): the part of gravity that drives the fall."""

@@ -69,11 +69,13 @@ def first_crossing(height, speed, acceleration):
     Parameters
     ----------
     height : float
-        Gap at t = 0 (m); 0 or less returns 0.
+        Gap at t = 0 (m); below 0 returns 0, and so does 0 while closing. A gap of exactly 0
+        that is opening, or that stays 0 (a ball resting on a plate with no force across it,
+        as at θ = 90°), is no contact now.
     speed, acceleration : float
         Its rate of growth (m/s) and that rate's rate (m/s²).
     """
-    if height <= 0.0:
+    if height < 0.0 or (height == 0.0 and (speed < 0.0 or (speed == 0.0 and acceleration < 0.0))):
         return 0.0
     count, r1, r2 = _quadratic_roots(0.5 * acceleration, speed, height)
     if count >= 1 and r1 > 0.0:
