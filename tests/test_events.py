@@ -18,7 +18,9 @@ TOLERANCE = 1e-9  # s
     (2.0, 0.0, -4.0, 1.0),                    # falling from rest: 2 - 2 t² = 0
     (1.0, 2.0, -2.0, 1.0 + np.sqrt(2.0)),     # up, then back down: 1 + 2 t - t² = 0
     (1.0, -1.0, 4.0, np.inf),                 # turned back before reaching it: 1 - t + 2 t² > 0
-    (0.0, 1.0, 0.0, 0.0),                     # already touching
+    (0.0, -1.0, 0.0, 0.0),                    # touching and closing: contact now
+    (-1e-9, 1.0, 0.0, 0.0),                   # overlapping: contact now
+    (0.0, 1.0, 0.0, np.inf),                  # touching with no force, leaving: never
 ])
 def test_first_crossing_is_the_first_root_of_the_quadratic(height, speed, acceleration, expected):
     assert first_crossing(height, speed, acceleration) == pytest.approx(expected, rel=1e-12)

@@ -87,6 +87,21 @@ RUN_FLAGS = {**COMMON, "--drops": st.one_of(st.integers(-1, 3), st.sampled_from(
              "--vacf-cutoff": QUANTITIES}
 
 
+#: Flags a user would plausibly give (so that a fair share of the drawn command lines runs).
+_SENSIBLE = {
+    "--fit-window": st.sampled_from(["10:40", "0.05s:0.2s", "0.1s:0.5s"]),
+    "--bin-width": st.builds(lambda w: f"{w:.3f}cm", st.floats(0.2, 1.0)),
+    "--convention": st.sampled_from(["standard", "reference"]),
+    "--seed": st.integers(0, 100),
+}
+MAP_SENSIBLE = {**_SENSIBLE, "--c": st.builds(lambda c: f"{c:.3f}in", st.floats(0.1, 0.5)),
+                "--drops": st.integers(10, 400), "--residence-time": st.builds(lambda t: f"{t:.2f}s", st.floats(1, 10)),
+                "--trajectories": st.sampled_from(["auto", "yes", "no"]),
+                "--sweep": st.sampled_from(["0.2in:0.3in:0.05in", "0.1in:0.4in:0.1in"])}
+RUN_SENSIBLE = {**_SENSIBLE, "--drops": st.integers(2, 8), "--batch-size": st.integers(1, 4),
+                "--vacf-cutoff": st.builds(lambda t: f"{t:.3f}s", st.floats(0.01, 0.3))}
+
+
 def _flags(table):
     return st.dictionaries(st.sampled_from(sorted(table)), st.none(), max_size=4).flatmap(
         lambda chosen: st.fixed_dictionaries({flag: table[flag] for flag in chosen}))
@@ -138,14 +153,30 @@ def _check_outcome(status, err, out):
     assert finite(summary)
 
 
-@settings(max_examples=40, deadline=None)
-@given(_flags(MAP_FLAGS))
-def test_any_map_flags_run_to_finite_outputs_or_are_refused_on_one_line(flags):
-    _check_outcome(*_command_outcome("map", flags))
+def test_any_map_flags_run_to_finite_outputs_or_are_refused_on_one_line():
+    ran = []
+
+    @settings(max_examples=40, deadline=None)
+    @given(st.one_of(_flags(MAP_FLAGS), _flags(MAP_SENSIBLE)))
+    def check(flags):
+        outcome = _command_outcome("map", flags)
+        _check_outcome(*outcome)
+        ran.append(outcome[0] == 0)
+
+    check()
+    assert sum(ran) >= 0.25 * len(ran), f"{sum(ran)} of {len(ran)} drawn command lines ran"
 
 
-@settings(max_examples=8, deadline=None)
-@given(_flags(RUN_FLAGS))
-@example({"--batch-size": 1})  # one drop per stored batch, once drawn with the preset's 1500 drops
-def test_any_run_flags_run_to_finite_outputs_or_are_refused_on_one_line(flags):
-    _check_outcome(*_command_outcome("run", flags))
+def test_any_run_flags_run_to_finite_outputs_or_are_refused_on_one_line():
+    ran = []
+
+    @settings(max_examples=8, deadline=None)
+    @given(st.one_of(_flags(RUN_FLAGS), _flags(RUN_SENSIBLE)))
+    @example({"--batch-size": 1})  # one drop per stored batch, once drawn with the preset's 1500 drops
+    def check(flags):
+        outcome = _command_outcome("run", flags)
+        _check_outcome(*outcome)
+        ran.append(outcome[0] == 0)
+
+    check()
+    assert sum(ran) >= 0.25 * len(ran), f"{sum(ran)} of {len(ran)} drawn command lines ran"
