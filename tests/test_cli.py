@@ -356,6 +356,11 @@ def test_a_damaged_store_is_refused_and_resume_redoes_its_batches(tmp_path):
     (cut / "ensemble.zarr" / "x" / "zarr.json").unlink()  # a history array's metadata lost
     status, _, err = galton("analyze", str(cut))
     assert status == 2 and "x cannot be read" in err
+    status, _, err = galton("run", str(config), "--drops", "6", "--batch-size", "2", "--out", str(cut), "--resume")
+    assert status == 2 and len(err.strip().splitlines()) == 1 and "x cannot be read" in err  # refused, one line
+    (cut / "ensemble.zarr" / "zarr.json").unlink()  # the store's own metadata lost: as if cut short while made
+    status, _, err = galton("analyze", str(cut))
+    assert status == 2 and len(err.strip().splitlines()) == 1 and "cut short" in err
     status, _, err = galton("run", str(config), "--drops", "6", "--batch-size", "2", "--seed", "4", "--out",
                             str(whole), "--resume")
     assert status == 2 and "seed = 0, this one 4" in err

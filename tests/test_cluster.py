@@ -157,3 +157,26 @@ def test_a_calibration_on_the_cluster_is_the_embedded_one(client):
     there = calibrate_dem("njit-90", factors, measured, trials=6, drops=16, overrides=overrides, client=client)
     assert there["trials"] == here["trials"] and there["best"] == here["best"]
     assert there["quantities"] == here["quantities"]
+
+
+def test_a_task_that_raises_is_retried_and_one_that_keeps_raising_fails_the_run(client, tmp_path):
+    from galton.cluster import TASK_RETRIES, run_points
+
+    def flaky(value, flag, failures):
+        """Raises the first ``failures`` times it runs (counted in a file), then doubles."""
+        from pathlib import Path
+
+        path = Path(flag)
+        count = int(path.read_text()) if path.exists() else 0
+        if count < failures:
+            path.write_text(str(count + 1))
+            raise RuntimeError(f"transient failure {count + 1}")
+        return 2 * value
+
+    once = tmp_path / "once"
+    assert dict(run_points(flaky, [(3, str(once), 1)], client, "flaky")) == {0: 6}
+    assert once.read_text() == "1"  # it did fail once, and the retry answered
+    always = tmp_path / "always"
+    with pytest.raises(RuntimeError, match="transient failure"):
+        dict(run_points(flaky, [(3, str(always), TASK_RETRIES + 1)], client, "flaky"))
+    assert always.read_text() == str(TASK_RETRIES + 1)  # tried 1 + TASK_RETRIES times, then given up

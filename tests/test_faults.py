@@ -83,6 +83,13 @@ def test_replay_is_bit_identical_and_says_what_differs(tmp_path):
     assert "numba 0.1 then" in done.stderr and "python not recorded then" in done.stderr
     first, second = (load_ensemble(folder / "ensemble.zarr") for folder in (run, tmp_path / "again"))
     assert compare_ensembles(first, second) == {}
+    # through the command: a stored history altered afterwards replays as NOT identical, exit 1
+    store = zarr.open_group(str(run / "ensemble.zarr"), mode="r+")
+    store["vy"][4, 3] = -store["vy"][4, 3]
+    done = subprocess.run([sys.executable, "-m", "galton", "run", "--replay", str(run), "--no-progress"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 1 and "NOT identical" in done.stdout and "vy in 1 drops" in done.stdout, done.stderr
+    store["vy"][4, 3] = -store["vy"][4, 3]
     changed = second.load()
     changed["exit_x"][2] += 1e-15
     changed["vy"][4, 3] = -changed["vy"][4, 3]

@@ -131,9 +131,13 @@ def open_checked(store, key, allow_damaged_batches=False):
     """Open an ensemble and refuse, with what is wrong and what to do, one that is damaged:
     unreadable metadata, a missing variable, or (DEM) batches that fail their checksum
     (unless ``allow_damaged_batches``: a resume redoes those)."""
+    import warnings
+
     store = Path(store)
     try:
-        ds = load_ensemble(store)
+        with warnings.catch_warnings():  # zarr warns of the part it cannot read; the refusal below says it
+            warnings.simplefilter("ignore")
+            ds = load_ensemble(store)
         model = ds.attrs.get("model")
         if model == "dem":
             missing = [name for name in (*CHECKED, "completed", "batch_checksum", *HISTORY) if name not in ds]
