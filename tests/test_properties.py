@@ -153,30 +153,27 @@ def _check_outcome(status, err, out):
     assert finite(summary)
 
 
-def test_any_map_flags_run_to_finite_outputs_or_are_refused_on_one_line():
+def _drawn_command_lines_run_or_are_refused(command, strategy, max_examples, examples=()):
+    """Every drawn command line runs to finite outputs or is refused on one line, and a
+    quarter of them run (a test that passes when everything is refused tests only refusals)."""
     ran = []
 
-    @settings(max_examples=40, deadline=None)
-    @given(st.one_of(_flags(MAP_FLAGS), _flags(MAP_SENSIBLE)))
     def check(flags):
-        outcome = _command_outcome("map", flags)
+        outcome = _command_outcome(command, flags)
         _check_outcome(*outcome)
         ran.append(outcome[0] == 0)
 
-    check()
+    for flags in examples:
+        check = example(flags)(check)
+    settings(max_examples=max_examples, deadline=None)(given(strategy)(check))()
     assert sum(ran) >= 0.25 * len(ran), f"{sum(ran)} of {len(ran)} drawn command lines ran"
+
+
+def test_any_map_flags_run_to_finite_outputs_or_are_refused_on_one_line():
+    _drawn_command_lines_run_or_are_refused("map", st.one_of(_flags(MAP_FLAGS), _flags(MAP_SENSIBLE)), 40)
 
 
 def test_any_run_flags_run_to_finite_outputs_or_are_refused_on_one_line():
-    ran = []
-
-    @settings(max_examples=8, deadline=None)
-    @given(st.one_of(_flags(RUN_FLAGS), _flags(RUN_SENSIBLE)))
-    @example({"--batch-size": 1})  # one drop per stored batch, once drawn with the preset's 1500 drops
-    def check(flags):
-        outcome = _command_outcome("run", flags)
-        _check_outcome(*outcome)
-        ran.append(outcome[0] == 0)
-
-    check()
-    assert sum(ran) >= 0.25 * len(ran), f"{sum(ran)} of {len(ran)} drawn command lines ran"
+    # one drop per stored batch, once drawn with the preset's 1500 drops
+    _drawn_command_lines_run_or_are_refused("run", st.one_of(_flags(RUN_FLAGS), _flags(RUN_SENSIBLE)), 8,
+                                            examples=[{"--batch-size": 1}])

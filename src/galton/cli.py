@@ -476,16 +476,16 @@ def cmd_predict(args):
 
     from . import report
     from .measured import load_measured
-    from .studies.prediction import draw_points, judge, predict
+    from .studies.prediction import draw_points, judge, point_settings, predict
 
     folder = Path(args.calibration_dir)
     plan_path, posterior_path = folder / "plan.json", folder / "posterior.nc"
     if not plan_path.is_file() or not posterior_path.is_file():
         raise ConfigError("CALIBRATION_DIR", str(folder), "holds no finished `galton calibrate dem` (no plan.json "
                           "and posterior.nc)")
-    import json
+    from .io import read_summary
 
-    plan = json.loads(plan_path.read_text())
+    plan = read_summary(plan_path)
     if args.config or args.preset:
         source, overrides = _source(args), _settings(args.set)
     else:
@@ -502,9 +502,7 @@ def cmd_predict(args):
         samples = posterior.samples.values
         factors = list(zip(posterior.factor.values.tolist(), posterior.factor_unit.values.tolist()))
     points = draw_points(samples, args.samples, args.seed)
-    for point in points[:1]:  # every draw's config is checked before anything is made
-        load_config(source, {**overrides, **{k: (float(v) if not u else f"{float(v)!r} {u}")
-                                            for (k, u), v in zip(factors, point)}})
+    load_config(source, {**overrides, **point_settings(factors, points[0])})  # checked before anything is made
     with _cluster(args) as client, locked_folder(args.out or f"out/predict-{config.name}", "prediction") as out:
         started = time.perf_counter()
         prediction = predict(source, factors, points, args.drops, args.seed, overrides, folder=out,

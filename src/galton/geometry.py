@@ -10,7 +10,7 @@ Triangular lattice: row n has pins at x = centre + (k + (n mod 2) / 2) * pin_pit
 Rectangular lattice: no offset. Only pins with 0 <= x <= width exist.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -164,11 +164,9 @@ def wall_pockets(board):
 def pocket_free_width(board, step=1e-5):
     """The board width nearest ``board.width`` (m, within one pin pitch, to ``step``) at
     which no wall pocket forms (see :func:`wall_pockets`), or None."""
-    import dataclasses
-
     for n in range(1, int(board.pin_pitch / step) + 1):
         for width in (board.width + n * step, board.width - n * step):
-            trial = dataclasses.replace(board, width=width)
+            trial = replace(board, width=width)
             if width > board.particle_diameter and not wall_pockets(trial):
                 return float(width)
     return None

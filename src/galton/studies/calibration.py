@@ -193,15 +193,12 @@ def _run_wave(source, factors, overrides, drops, seed, wave, points, done, recor
     from ..cluster import run_points
 
     remaining = [i for i in range(len(points)) if (wave, i) not in done]
-    arguments = []
-    for i in remaining:
-        params = {f.key: f.low + z * (f.high - f.low) for f, z in zip(factors, points[i])}
-        arguments.append((source, {**(overrides or {}), **{f.key: f.setting(params[f.key]) for f in factors}},
-                          drops, seed))
+    params = {i: {f.key: f.low + z * (f.high - f.low) for f, z in zip(factors, points[i])} for i in remaining}
+    arguments = [(source, {**(overrides or {}), **{f.key: f.setting(params[i][f.key]) for f in factors}}, drops, seed)
+                 for i in remaining]
     for position, (values, errors) in run_points(_trial, arguments, client, "calibration-trial"):
         i = remaining[position]
-        entry = {"kind": "trial", "wave": wave, "index": i, "z": points[i],
-                 "params": {f.key: f.low + z * (f.high - f.low) for f, z in zip(factors, points[i])},
+        entry = {"kind": "trial", "wave": wave, "index": i, "z": points[i], "params": params[i],
                  "values": values, "errors": errors}
         done[(wave, i)] = entry
         record(entry)

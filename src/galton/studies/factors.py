@@ -30,7 +30,12 @@ class Factor:
 
     def setting(self, value):
         """The config value for ``value`` (SI): a float, or a string with the SI unit."""
-        return float(value) if not self.unit else f"{float(value)!r} {self.unit}"
+        return setting(value, self.unit)
+
+
+def setting(value, unit):
+    """The config value of an SI ``value`` whose SI unit is ``unit`` ('' for plain numbers)."""
+    return float(value) if not unit else f"{float(value)!r} {unit}"
 
 
 def parse_factor(text, option="--vary"):

@@ -220,16 +220,14 @@ def describe(chain, factors):
     best = x[int(np.argmax(chain.log_prob))]
     result = {"estimate": dict(zip(keys, best.tolist())),
               "median": dict(zip(keys, np.median(x, axis=0).tolist()))}
+    wide_low, wide_high = np.quantile(x, [0.025, 0.975], axis=0)
+    # a parameter is unconstrained by its 95 % interval, whichever interval is asked
+    unconstrained = (wide_high - wide_low) / span > UNCONSTRAINED_SHARE
+    pushed = [_pushed(chain.z[:, j]) for j in range(len(factors))]
     for name, share in (("intervals", 0.6827), ("intervals_95", 0.95)):
         lo, hi = np.quantile(x, [(1 - share) / 2, (1 + share) / 2], axis=0)
-        result[name] = {}
-        for j, f in enumerate(factors):
-            result[name][f.key] = {"low": float(lo[j]), "high": float(hi[j]),
-                                   "unconstrained": bool((hi[j] - lo[j]) / span[j] > UNCONSTRAINED_SHARE
-                                                         if name == "intervals_95" else False),
-                                   **_pushed(chain.z[:, j])}
-    for key in keys:  # a parameter is unconstrained by its 95 % interval, whichever is asked
-        result["intervals"][key]["unconstrained"] = result["intervals_95"][key]["unconstrained"]
+        result[name] = {f.key: {"low": float(lo[j]), "high": float(hi[j]), "unconstrained": bool(unconstrained[j]),
+                                **pushed[j]} for j, f in enumerate(factors)}
     k = len(keys)
     standard = chain.z * np.sqrt(12.0)  # the uniform prior has unit variance in these coordinates
     covariance = np.atleast_2d(np.cov(standard, rowvar=False))

@@ -19,6 +19,7 @@ from ..config import load_config
 from ..dem.runner import run_dem
 from ..errors import ConfigError
 from ..io import append_journal, claim_study_folder, read_journal
+from .factors import setting
 
 #: Quantity -> its key in a summary (the names of the measured-values file and the comparison).
 PREDICTED = ("vx", "vy", "residence_time", "exit_std", "radial_slope", "D_msd", "D_vacf", "D_radial", "D_variance")
@@ -65,7 +66,7 @@ def predict(source, factors, points, drops=200, seed=0, overrides=None, folder=N
         ``draws``: each draw's parameters and values.
     """
     overrides = dict(overrides or {})
-    configs = [load_config(source, {**overrides, **_settings(factors, point)}) for point in points]
+    configs = [load_config(source, {**overrides, **point_settings(factors, point)}) for point in points]
     board = configs[0].board
     plan = {"source": str(source), "overrides": {k: str(v) for k, v in overrides.items()}, "drops": int(drops),
             "seed": int(seed), "factors": [list(f) for f in factors], "points": np.asarray(points).tolist()}
@@ -118,8 +119,9 @@ def judge(prediction, measurements):
     return verdicts
 
 
-def _settings(factors, point):
-    return {key: (float(value) if not unit else f"{float(value)!r} {unit}") for (key, unit), value in zip(factors, point)}
+def point_settings(factors, point):
+    """Config overrides setting each ``(key, unit)`` of ``factors`` to its value in ``point`` (SI)."""
+    return {key: setting(value, unit) for (key, unit), value in zip(factors, point)}
 
 
 def _edges(board):
