@@ -167,19 +167,20 @@ def _comparison_html(table):
 def _study_facts(summary, kind):
     """The headline numbers of a study, as a definition table of its scalar entries."""
     shown = {k: v for k, v in summary.items() if isinstance(v, (int, float, str, bool)) and v is not None}
+    prose = {k: v for k, v in shown.items() if isinstance(v, str) and len(v) > 60}  # a sentence, not a cell
     rows = "".join(f"<tr><td>{html.escape(k)}</td><td class='number'>{html.escape(_plain(v))}</td></tr>"
-                   for k, v in shown.items())
-    extra = ""
+                   for k, v in shown.items() if k not in prose)
+    extra = "".join(f"<p>{html.escape(k)}: {html.escape(v)}</p>" for k, v in prose.items())
     if kind == "sensitivity":
-        extra = "".join(f"<p>{html.escape(o)}: {html.escape(' > '.join(e['ranking']))}</p>"
+        extra += "".join(f"<p>{html.escape(o)}: {html.escape(' > '.join(e['ranking']))}</p>"
                         for o, e in summary.get("indices", {}).items())
     elif kind == "calibration":
-        extra = "".join(f"<p>{html.escape(k)} = {v:.4g} (95 % {summary['intervals_95'][k]['low']:.4g} to "
+        extra += "".join(f"<p>{html.escape(k)} = {v:.4g} (95 % {summary['intervals_95'][k]['low']:.4g} to "
                         f"{summary['intervals_95'][k]['high']:.4g})</p>" for k, v in summary.get("best", {}).items())
         extra += "".join(f"<p>{html.escape(d['text'])}</p>" for d in summary.get("directions", []))
     elif kind == "prediction":
         verdicts = summary.get("measured") or {}
-        extra = "".join(
+        extra += "".join(
             f"<p>{html.escape(name)}: {e['median']:.4g} (95 % {e['low95']:.4g} to {e['high95']:.4g})"
             + (f"; measured {verdicts[name]['measured']:.4g}, z = {verdicts[name]['z']:+.2f}" if name in verdicts
                else "") + "</p>"
