@@ -63,6 +63,14 @@ def test_unknown_key_suggests_the_near_one(tmp_path):
     ({"dem.rolling_friction": 0.01}, "dem.rolling_friction"),
     ({"board.plate_gap": "3 mm"}, "board.plate_gap"),
     ({"dem.time_step": "1 ms"}, "dem.time_step"),
+    ({"release.spin": "-1 rad/s"}, "release.spin"),
+    ({"release.spin": "5 m/s"}, "release.spin"),
+    ({"release.z": "middle"}, "release.z"),
+    ({"pins.contact_law": "hertz"}, "pins.contact_law"),
+    ({"pins.poisson_ratio": 0.6}, "pins.poisson_ratio"),
+    ({"walls.youngs_modulus": "0 GPa"}, "walls.youngs_modulus"),
+    ({"dem.youngs_modulus": "193 m"}, "dem.youngs_modulus"),
+    ({"dem.poisson_ratio": -1.0}, "dem.poisson_ratio"),
 ])
 def test_bad_values_are_refused_with_their_key(override, key):
     with pytest.raises(ConfigError) as err:
@@ -83,17 +91,21 @@ def test_diagonal_gap_is_checked():
                                 "board.plate_gap": "4 mm"})
 
 
-@pytest.mark.parametrize("pair", [("njit-90", "njit-70"), ("njit-90-reference", "njit-70-reference")])
-def test_presets_parse_and_differ_only_in_angle_and_release(pair):
+@pytest.mark.parametrize("pair, differ", [
+    (("njit-90", "njit-70"), {("board", "angle")}),  # the physical release is the same on both
+    (("njit-90-reference", "njit-70-reference"), {("board", "angle"), ("release", "z")})])
+def test_presets_parse_and_differ_only_in_angle_and_release(pair, differ):
     a, b = (preset_settings(name) for name in pair)
     diff = {(s, k) for s in a for k in a[s] if a[s][k] != b[s][k]}
-    assert diff == {("board", "angle"), ("release", "z")}
+    assert diff == differ
 
 
 @pytest.mark.parametrize("angle", ["90", "70"])
 def test_reference_presets_differ_from_the_measured_ones_only_in_materials(angle):
     measured, reference = preset_settings(f"njit-{angle}"), preset_settings(f"njit-{angle}-reference")
-    assert {s for s in measured if measured[s] != reference[s]} == {"pins", "back_plate", "cover_plate", "walls"}
+    assert {s for s in measured if measured[s] != reference[s]} == {"pins", "back_plate", "cover_plate", "walls",
+                                                                    "release"}
+    assert load_config(f"njit-{angle}-reference").release.spin == 0.0  # the study's release, no spin
     config = load_config(f"njit-{angle}-reference")
     # the reference study's e = 0.6 everywhere, with galton 0.1's tangential spring k_t = 2/7 K1
     for name, material in config.dem.surfaces.items():
@@ -124,15 +136,20 @@ def test_stored_config_from_before_the_hybrid_integrator_replays_with_the_fixed_
     settings = tomllib.loads(preset_path("njit-90").read_text())
     assert settings["dem"]["integrator"] == "hybrid"  # the default now, written into every stored config
     del settings["dem"]["integrator"]
-    assert config_from_toml(tomli_w.dumps(settings)).dem.integrator == "fixed"
+    del settings["release"]["spin"]
+    stored = config_from_toml(tomli_w.dumps(settings))
+    assert stored.dem.integrator == "fixed" and stored.release.spin == 0.0  # as galton < 0.4 ran it
     assert load_config("njit-90").dem.integrator == "hybrid"
+    assert load_config("njit-90").release.spin == 5.0
 
 
 def test_the_calibrated_preset_differs_from_njit_70_only_in_the_fitted_parameters():
     # A calibration to the board's own measurement ships labelled, beside the defaults.
     default, calibrated = preset_settings("njit-70"), preset_settings("njit-70-oshman")
     diff = {(s, k) for s in default for k in default[s] if default[s][k] != calibrated[s][k]}
-    assert diff == {("pins", "restitution"), ("pins", "friction"), ("back_plate", "friction")}
+    # and in the release it was fitted with (galton 0.3's: on the back plate, no spin)
+    assert diff == {("pins", "restitution"), ("pins", "friction"), ("back_plate", "friction"), ("release", "z"),
+                    ("release", "spin")}
     text = preset_path("njit-70-oshman").read_text()
     assert "CALIBRATED" in text and "NOT a default" in text and "galton calibrate dem" in text
 

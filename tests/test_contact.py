@@ -3,7 +3,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from galton.contact import latching_spring, rolling_torque, spring_slider, sticking_tangential_stiffness
+from galton.contact import (hertz_constants, hertz_viscoelastic, latching_spring, rolling_torque, spring_slider,
+                            sticking_tangential_stiffness, viscoelastic_damping, viscoelastic_restitution)
 
 K1, E = 1000.0, 0.6
 K2 = K1 / E**2
@@ -106,3 +107,52 @@ def test_tangential_stiffness_gives_beta0_over_the_contact_time(restitution, bet
     # u(t) = u0 cos(ω_t t) with the tangential mass 2m/7 of a solid sphere
     assert -np.cos(np.sqrt(k_t / (2 * mass / 7)) * contact_time) == pytest.approx(beta0, abs=1e-12)
     assert sticking_tangential_stiffness(mass, k1, restitution, -1.0) == 0.0
+
+
+def test_hertz_force_is_elastic_without_damping_and_never_attractive():
+    assert hertz_viscoelastic(1e-6, 0.3, 5e9, 0.0) == pytest.approx(5e9 * 1e-9, rel=1e-12)
+    assert hertz_viscoelastic(1e-6, 0.3, 5e9, 1e-7) > 5e9 * 1e-9  # damping resists loading
+    assert hertz_viscoelastic(1e-6, -1.0, 5e9, 1e-5) == 0.0  # a fast recovery pulls nothing
+    assert hertz_viscoelastic(-1e-9, 1.0, 5e9, 1e-7) == 0.0
+
+
+def test_viscoelastic_restitution_against_its_small_damping_limit_and_an_independent_solver():
+    from scipy.integrate import solve_ivp
+    from scipy.special import beta as beta_function
+
+    # First order in b: 1 - e = W, the energy the dashpot takes along the elastic path,
+    # 3 (5/4)^{3/5} (2/5) B(3/5, 3/2) b = 1.7302 b (Schwager & Poeschel 1998's 1.15344 x 3/2).
+    slope = 3 * 1.25**0.6 * 0.4 * beta_function(0.6, 1.5)
+    assert slope == pytest.approx(1.5 * 1.15344, rel=1e-4)
+    assert (1 - viscoelastic_restitution(1e-4)) / 1e-4 == pytest.approx(slope, rel=1e-3)
+    for b in (0.02, 0.1, 0.5):
+        def force(_, y):
+            return [y[1], -np.sqrt(max(y[0], 0.0)) * (y[0] + 1.5 * b * y[1])]
+
+        def ends(_, y):
+            return y[0] + 1.5 * b * y[1] if y[1] < 0 else 1.0
+        ends.terminal, ends.direction = True, -1
+        solution = solve_ivp(force, (0, 20), [0.0, 1.0], events=ends, rtol=1e-11, atol=1e-13)
+        assert viscoelastic_restitution(b) == pytest.approx(-solution.y_events[0][0][1], abs=1e-6)
+
+
+def test_viscoelastic_damping_inverts_the_restitution():
+    mass, k_hertz = 1.3e-4, 5.6e9
+    damping = viscoelastic_damping(mass, k_hertz, 0.9, 1.0)
+    for speed in (0.01, 1.0):
+        b = damping * (k_hertz / mass) ** 0.4 * speed**0.2
+        assert (viscoelastic_restitution(b) > 0.95) if speed < 1 else viscoelastic_restitution(b) == \
+            pytest.approx(0.9, abs=1e-5)
+    assert viscoelastic_damping(mass, k_hertz, 1.0, 1.0) == 0.0
+
+
+def test_hertz_constants_of_a_sphere_on_a_plane_and_on_a_crossed_cylinder():
+    radius, modulus, poisson = 1.5e-3, 200e9, 0.3
+    k_plane, c_plane = hertz_constants(radius, np.inf, modulus, poisson, modulus, poisson)
+    effective_modulus = modulus / (2 * (1 - poisson**2))
+    assert k_plane == pytest.approx(4 / 3 * effective_modulus * np.sqrt(radius), rel=1e-12)
+    # Mindlin: k_t / k_n = C sqrt(δ) / (dF/dδ) = 2 (1 - ν) / (2 - ν) for like materials
+    assert c_plane / (1.5 * k_plane) == pytest.approx(2 * (1 - poisson) / (2 - poisson), rel=1e-12)
+    k_pin, _ = hertz_constants(radius, 0.8e-3, modulus, poisson, modulus, poisson)
+    relative = 1 / (1 / radius + 1 / 0.8e-3)
+    assert k_pin / k_plane == pytest.approx((relative / radius) ** 0.25, rel=1e-12)

@@ -230,7 +230,7 @@ def test_free_fall_matches_the_analytic_parabola(reference, integrator):
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test_tilted_board_presses_on_the_back_plate(integrator):
     config = galton.load_config("njit-70")
-    release = dataclasses.replace(config.release, height=0.005)
+    release = dataclasses.replace(config.release, height=0.005, z="back-plate", spin=0.0)
     start = initial_states(config.board, release, 0, 0, 1)
     history = simulate(config.board, config.dem, start, time_limit=0.02,
                        integrator=integrator)["history"][0].astype(float)
@@ -256,7 +256,7 @@ def test_ball_rolls_down_the_back_plate_at_five_sevenths_g(rolling_viscosity, in
     # v∞ = tan θ / η and τ = 7 / (5 g η cos θ); η = 0 is uniform acceleration (5/7) g sin θ.
     config = galton.load_config("njit-70", {"back_plate.friction": 2.0,
                                             "back_plate.rolling_viscosity": f"{rolling_viscosity} s/m"})
-    release = dataclasses.replace(config.release, height=0.01)
+    release = dataclasses.replace(config.release, height=0.01, z="back-plate", spin=0.0)  # at rest on the plate
     start = initial_states(config.board, release, 0, 0, 1)
     history = simulate(config.board, config.dem, start, time_limit=0.05, integrator=integrator)["history"][0]
     history = history.astype(float)
@@ -290,6 +290,7 @@ def test_ball_released_just_off_a_pin_top_rolls_off(reference, integrator):
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test_zero_friction_leaves_rotation_untouched(reference, frictionless, integrator):
     start = initial_states(reference.board, reference.release, 0, 0, 2)
+    start[0, 6:9] = 0.0  # a ball without spin gets none
     start[1, 6:9] = 3.0, -5.0, 7.0  # a spinning ball keeps its spin
     run = simulate(reference.board, frictionless, start, time_limit=1.0, integrator=integrator)
     assert run["pin_contacts"].min() > 10
@@ -312,6 +313,7 @@ def test_mirrored_release_gives_mirrored_trajectory(preset, integrator):
     start = initial_states(board, config.release, 5, 0, 1)
     mirrored = start.copy()
     mirrored[:, 0] = 2 * board.centre_x - start[:, 0]
+    mirrored[:, 7:9] *= -1  # the release spin mirrored too (a pseudovector: ωy, ωz flip)
     one = simulate(board, config.dem, start, time_limit=1.0)["history"][0].astype(float)
     two = simulate(board, config.dem, mirrored, time_limit=1.0)["history"][0].astype(float)
     # reflection x -> -x: vx flips; ω is a pseudovector, so ωy and ωz flip
@@ -472,7 +474,8 @@ def test_a_vertical_board_presses_nothing_on_the_back_plate(integrator):
     assert galton.load_config("njit-70").board.gravity()[2] == pytest.approx(-9.80665 * np.cos(np.radians(70)))
     runs = {}
     for z in ("back-plate", "mid-gap"):
-        config = galton.load_config("njit-90", {"release.z": z, "board.rows": 20, "board.width": "10 cm"})
+        config = galton.load_config("njit-90", {"release.z": z, "release.spin": "0 rad/s", "board.rows": 20,
+                                                "board.width": "10 cm"})
         start = initial_states(config.board, config.release, 0, 0, 4)
         runs[z] = simulate(config.board, config.dem, start, integrator=integrator)
     plate = runs["back-plate"]["history"]
@@ -480,3 +483,102 @@ def test_a_vertical_board_presses_nothing_on_the_back_plate(integrator):
     assert np.all((plate[:, :, 2] == np.float32(radius)) | np.isnan(plate[:, :, 2]))
     np.testing.assert_array_equal(plate[:, :, :2], runs["mid-gap"]["history"][:, :, :2])
     np.testing.assert_array_equal(runs["back-plate"]["steps"], runs["mid-gap"]["steps"])
+
+
+def test_release_spreads_reach_the_drops_reproducibly():
+    config = galton.load_config("njit-90")
+    board, release = config.board, config.release
+    assert release.z == "uniform" and release.spin == 5.0
+    first = initial_states(board, release, 3, 0, 400)
+    again = np.concatenate([initial_states(board, release, 3, 0, 150), initial_states(board, release, 3, 150, 250)])
+    assert np.array_equal(first, again)  # per drop, whatever the batch split
+    assert not np.array_equal(first, initial_states(board, release, 4, 0, 400))  # and per seed
+    radius = 0.5 * board.particle_diameter
+    z, spin = first[:, 2], np.linalg.norm(first[:, 6:9], axis=1)
+    assert np.all((z >= radius) & (z <= board.plate_gap - radius))
+    assert np.ptp(z) > 0.9 * (board.plate_gap - 2 * radius)  # the whole clearance
+    assert np.all(spin <= 5.0) and spin.max() > 4.9 and len(np.unique(spin)) == 400
+    # isotropic axes: each component's mean square is a third of the whole
+    assert np.allclose((first[:, 6:9] ** 2).mean(0) / (spin**2).mean(), 1 / 3, atol=0.06)
+    # the spreads draw their own counters: the horizontal offsets are those of a plain release
+    plain = initial_states(board, dataclasses.replace(release, z="mid-gap", spin=0.0), 3, 0, 400)
+    assert np.array_equal(first[:, 0], plain[:, 0]) and np.all(plain[:, 6:] == 0)
+
+
+def _plate_friction_pair(release_changes):
+    config = galton.load_config("njit-90")
+    release = dataclasses.replace(config.release, **release_changes)
+    start = initial_states(config.board, release, 0, 0, 4)
+    finals = []
+    for friction in (0.092, 0.5):
+        params = galton.load_config("njit-90", {"back_plate.friction": friction,
+                                                "cover_plate.friction": friction}).dem
+        finals.append(simulate(config.board, params, start, time_limit=1.0, histories=False)["final_state"])
+    return finals
+
+
+def test_on_the_vertical_board_the_plates_matter_once_the_release_spins():
+    # Released at mid-gap without spin, the 90-degree board is exactly two-dimensional: the
+    # plates' material changes nothing, bit for bit. A spinning release reaches them.
+    flat = _plate_friction_pair({"z": "mid-gap", "spin": 0.0})
+    assert np.array_equal(flat[0], flat[1])
+    spun = _plate_friction_pair({})
+    assert not np.allclose(spun[0][:, :2], spun[1][:, :2], rtol=0, atol=1e-6)
+
+
+#: Every surface Hertz-Mindlin, frictionless: e(v) from the viscoelastic damping alone.
+HERTZ = {f"{name}.contact_law": "hertz-mindlin" for name in SURFACES}
+
+
+@pytest.mark.parametrize("target, surface", [("pin", "pins"), ("plate", "back_plate"), ("wall", "walls")])
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_hertz_restitution_falls_with_speed_as_the_viscoelastic_law_says(reference, target, surface, integrator):
+    from galton.contact import viscoelastic_restitution
+
+    params = _dem(friction=0.0, dem=HERTZ)
+    k_hertz, _, damping = params.hertz[SURFACES.index(surface)]
+    measured = [_head_on(reference.board, params, speed, target, integrator) for speed in SPEEDS]
+    expected = [viscoelastic_restitution(damping * (k_hertz / params.mass) ** 0.4 * speed**0.2) for speed in SPEEDS]
+    assert measured == pytest.approx(expected, rel=5e-3)
+    assert measured[SPEEDS.index(1.0)] == pytest.approx(params.surfaces[surface].restitution, rel=5e-3)
+    assert np.all(np.diff(measured) < 0)  # e falls with the impact speed, 1 - e ∝ v^(1/5)
+    ratio = (1 - measured[-1]) / (1 - measured[0])
+    assert ratio == pytest.approx((SPEEDS[-1] / SPEEDS[0]) ** 0.2, rel=0.1)  # to first order in the damping
+
+
+@pytest.mark.parametrize("speed", [0.1, 1.0])
+def test_elastic_hertz_contact_lasts_hertz_time(reference, speed):
+    from galton.contact import hertz_contact_time
+
+    # Sampled every step (0.05 us), an elastic plate impact touches for Hertz's t_H.
+    params = _dem(friction=0.0, restitution=1.0, dem={**HERTZ, "dem.sample_interval": "0.05 us",
+                                                       "dem.time_step": "0.05 us"})
+    board, radius = reference.board, 0.5 * reference.board.particle_diameter
+    state = np.zeros(9)
+    state[:3] = board.centre_x + 0.5 * board.pin_pitch, -board.row_spacing / 3, radius + 1e-7
+    state[5] = -speed
+    expected = hertz_contact_time(params.mass, params.hertz[1][0], speed)
+    run = simulate(board, params, state, gravity=np.zeros(3), time_limit=1e-7 / speed + 1.5 * expected)
+    touching = run["history"][0, : run["samples"][0], 2] < radius
+    assert touching.sum() * params.time_step == pytest.approx(expected, rel=0.01)
+    assert run["final_state"][0, 5] == pytest.approx(speed, rel=1e-4)  # elastic
+
+
+@pytest.mark.parametrize("target", ["pin", "plate"])
+def test_hertz_mindlin_sliding_impacts_follow_the_coulomb_line(reference, target):
+    # In gross sliding the tangential impulse is μ times the normal one, whatever the normal law.
+    params = _dem(dem=HERTZ)
+    material = params.surfaces["pins" if target == "pin" else "back_plate"]
+    for psi in (2.0, 4.0):
+        beta, e = _oblique(reference.board, params, target, psi)
+        assert beta == pytest.approx(-1 + 3.5 * material.friction * (1 + e) / psi, abs=2e-3)
+
+
+def test_hertz_time_step_comes_from_the_hertz_contact_time():
+    from galton.contact import hertz_contact_time
+
+    latching, hertz = _dem(), _dem(dem=HERTZ)
+    assert hertz.contact_time == pytest.approx(hertz_contact_time(hertz.mass, max(k for k, _, _ in hertz.hertz), 1.0))
+    assert hertz.contact_time < latching.contact_time == latching.collision_time
+    assert hertz.time_step <= hertz.contact_time / 20 < latching.time_step
+    assert latching.hertz == ((0.0, 0.0, 0.0),) * 4

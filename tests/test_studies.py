@@ -14,7 +14,9 @@ from galton.studies.observables import dem_observables
 from galton.studies.factors import Factor, parse_factor
 from galton.studies.sensitivity import run_sensitivity
 
-SMALL = {"board.rows": 10, "board.width": "8 cm"}
+#: A small board, released as the reference study did (mid-gap, no spin): the ball then never
+#: leaves its plane, so the plates' and walls' materials provably cannot matter.
+SMALL = {"board.rows": 10, "board.width": "8 cm", "release.z": "mid-gap", "release.spin": "0 rad/s"}
 
 
 def test_factor_parsing_converts_units_and_refuses_bad_ranges():

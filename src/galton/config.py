@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from .dem.params import DEVICES, INTEGRATORS, SURFACES, DemParams, make_dem_params, make_surface
+from .dem.params import CONTACT_LAWS, DEVICES, INTEGRATORS, SURFACES, DemParams, make_dem_params, make_surface
 from .errors import ConfigError
 from .geometry import LATTICES, Board
 from .map_model import MapParams, check_kick
@@ -33,16 +33,17 @@ SCHEMA = {
         "pin_diameter": "length", "particle_diameter": "length", "rows": "int", "width": "length",
         "plate_gap": "length", "angle": "angle",
     },
-    "release": {"offset": "length", "height": "length", "z": ("choice", RELEASE_Z)},
+    "release": {"offset": "length", "height": "length", "z": ("choice", RELEASE_Z), "spin": "angular_speed"},
     "dem": {
         "drops": "int", "seed": "int", "density": "density", "stiffness": "stiffness", "max_overlap": "fraction",
         "overlap_reference_speed": "speed", "steps_per_collision": "int", "time_step": "time",
         "sample_interval": "time", "time_limit": "time", "integrator": ("choice", INTEGRATORS),
-        "device": ("choice", DEVICES),
+        "device": ("choice", DEVICES), "youngs_modulus": "pressure", "poisson_ratio": "float",
     },
     "map": {"drops": "int", "seed": "int", "c": "length"},
     **{surface: {"restitution": "float", "friction": "float", "tangential_restitution": "float",
-                 "rolling_viscosity": "inverse_speed"} for surface in SURFACES},
+                 "rolling_viscosity": "inverse_speed", "contact_law": ("choice", CONTACT_LAWS),
+                 "youngs_modulus": "pressure", "poisson_ratio": "float"} for surface in SURFACES},
 }
 
 #: Keys of earlier versions, refused with what replaced them.
@@ -220,7 +221,8 @@ def build_config(settings, name=""):
                           "half the width less the particle radius")
     release = Release(offset=offset,
                       height=get("release", "height", 0.0, positive=False),
-                      z=get("release", "z", "mid-gap"))
+                      z=get("release", "z", "mid-gap"),
+                      spin=get("release", "spin", 0.0, positive=False))
     dem_keys = [k for k in SCHEMA["dem"] if k not in ("drops", "seed")]
     dem_kwargs = {k: _value(settings, "dem", k) for k in dem_keys}
     surfaces = {}
@@ -230,7 +232,8 @@ def build_config(settings, name=""):
         if absent:
             raise ConfigError(f"{surface}.{absent[0]}", None, "missing: every surface needs its material")
         surfaces[surface] = make_surface(surface, **{k: v for k, v in values.items() if v is not None})
-    dem = make_dem_params(particle_diameter, surfaces, **{k: v for k, v in dem_kwargs.items() if v is not None})
+    dem = make_dem_params(particle_diameter, surfaces, pin_diameter=board.pin_diameter,
+                          **{k: v for k, v in dem_kwargs.items() if v is not None})
     map_params = MapParams(c=get("map", "c"), drops=get("map", "drops", 10000), seed=get("map", "seed", 0))
     check_kick(map_params.c, board)
     return Config(board=board, release=release, dem=dem, map=map_params,
@@ -242,8 +245,10 @@ def config_from_toml(text, name=""):
     """Rebuild a :class:`Config` from the TOML text stored in an ensemble's attributes.
 
     A stored config without ``dem.integrator`` predates the hybrid integrator and was run
-    with the fixed step, which it keeps (the default is now the hybrid).
+    with the fixed step, which it keeps (the default is now the hybrid); one without
+    ``release.spin`` predates the release spin and was released without one.
     """
     settings = tomllib.loads(text)
     settings.setdefault("dem", {}).setdefault("integrator", "fixed")
+    settings.setdefault("release", {}).setdefault("spin", "0 rad/s")
     return dataclasses.replace(load_config(settings), name=name)

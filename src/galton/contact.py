@@ -185,3 +185,157 @@ def rolling_torque(wx, wy, wz, nx, ny, nz, rolling_viscosity, radius, normal_for
     rx, ry, rz = wx - wn * nx, wy - wn * ny, wz - wn * nz
     coefficient = min(rolling_viscosity * radius * radius * normal_force, inertia / dt)
     return -coefficient * rx, -coefficient * ry, -coefficient * rz
+
+
+@njit(cache=True, inline="always")
+def hertz_viscoelastic(overlap, overlap_rate, k_hertz, damping):
+    """Hertz's elastic force with the viscoelastic damping of Kuwabara & Kono (1987) and
+    Brilliantov, Spahn, Hertzsch & Pöschel (1996):
+
+        F_n = K δ^{3/2} + (3/2) A K δ^{1/2} dδ/dt,    K = (4/3) E* sqrt(R*),
+
+    never attractive (the contact ends when the force reaches zero, before the bodies
+    separate, as Schwager & Pöschel 2008 discuss). The restitution falls with the impact
+    speed v, 1 - e ∝ A (K/m)^{2/5} v^{1/5} at small damping (see
+    :func:`viscoelastic_restitution`).
+
+    Parameters
+    ----------
+    overlap : float
+        δ (m); δ ≤ 0 means no contact.
+    overlap_rate : float
+        dδ/dt (m/s), positive while approaching.
+    k_hertz : float
+        K (N/m^{3/2}).
+    damping : float
+        A (s), the dissipative time constant of the material pair.
+
+    Returns
+    -------
+    float
+        Normal force magnitude (N, ≥ 0).
+    """
+    if overlap <= 0.0:
+        return 0.0
+    root = math.sqrt(overlap)
+    force = k_hertz * root * (overlap + 1.5 * damping * overlap_rate)
+    return force if force > 0.0 else 0.0
+
+
+@njit(cache=True)
+def viscoelastic_restitution(damping_number, step=1e-4):
+    """Restitution e of a viscoelastic Hertz impact, from the one number it depends on.
+
+    Scaled with δ = L ξ, t = (L / v) s, L = (m v² / K)^{2/5}, the law of
+    :func:`hertz_viscoelastic` reads ``ξ'' = -ξ^{1/2} (ξ + (3/2) b ξ')`` with ξ(0) = 0,
+    ξ'(0) = 1 and ``b = A (K/m)^{2/5} v^{1/5}``; the contact ends when the force vanishes,
+    and e = -ξ' then. Integrated by fourth-order Runge-Kutta (error ~ step⁴).
+
+    Parameters
+    ----------
+    damping_number : float
+        b ≥ 0 (dimensionless).
+
+    Returns
+    -------
+    float
+        e in (0, 1]; 1 for b = 0.
+    """
+    xi, rate = 0.0, 1.0
+    b = damping_number
+    while True:
+        k1x, k1v = rate, -math.sqrt(max(xi, 0.0)) * (xi + 1.5 * b * rate)
+        x2, v2 = xi + 0.5 * step * k1x, rate + 0.5 * step * k1v
+        k2x, k2v = v2, -math.sqrt(max(x2, 0.0)) * (x2 + 1.5 * b * v2)
+        x3, v3 = xi + 0.5 * step * k2x, rate + 0.5 * step * k2v
+        k3x, k3v = v3, -math.sqrt(max(x3, 0.0)) * (x3 + 1.5 * b * v3)
+        x4, v4 = xi + step * k3x, rate + step * k3v
+        k4x, k4v = v4, -math.sqrt(max(x4, 0.0)) * (x4 + 1.5 * b * v4)
+        new_xi = xi + step / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        new_rate = rate + step / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        # the force ∝ ξ + (3/2) b ξ' changes sign: interpolate ξ' at its zero
+        before, after = xi + 1.5 * b * rate, new_xi + 1.5 * b * new_rate
+        if new_rate < 0.0 and (after <= 0.0 or new_xi <= 0.0):
+            if after <= 0.0 and before > after:
+                fraction = before / (before - after)
+            else:
+                fraction = xi / (xi - new_xi) if xi > new_xi else 1.0
+            return -(rate + fraction * (new_rate - rate))
+        xi, rate = new_xi, new_rate
+
+
+def viscoelastic_damping(mass, k_hertz, restitution, speed):
+    """A (s) that gives a viscoelastic Hertz contact the restitution e at impact speed v.
+
+    Inverts :func:`viscoelastic_restitution` by bisection on b, then
+    ``A = b / ((K/m)^{2/5} v^{1/5})``.
+
+    Parameters
+    ----------
+    mass : float
+        Sphere mass (kg) (the obstacle is fixed).
+    k_hertz : float
+        K (N/m^{3/2}).
+    restitution : float
+        e at ``speed``, in (0, 1].
+    speed : float
+        Impact speed v (m/s) at which e holds.
+
+    Returns
+    -------
+    float
+        A (s); 0 for e = 1.
+    """
+    if restitution >= 1.0:
+        return 0.0
+    low, high = 0.0, 1.0
+    while viscoelastic_restitution(high, 1e-3) > restitution:
+        high *= 2.0
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        if viscoelastic_restitution(middle, 1e-3) > restitution:
+            low = middle
+        else:
+            high = middle
+    return 0.5 * (low + high) / ((k_hertz / mass) ** 0.4 * speed**0.2)
+
+
+def hertz_contact_time(mass, k_hertz, speed):
+    """Duration (s) of an elastic Hertz impact at speed v on a fixed obstacle (Hertz 1882):
+
+        t_H = 2 (5/4)^{2/5} I (m² / (K² v))^{1/5},   I = ∫₀¹ (1 - u^{5/2})^{-1/2} du = (2/5) B(2/5, 1/2),
+
+    i.e. 3.2181 (m²/(K² v))^{1/5}, the familiar 2.87 (m²/(R* E*² v))^{1/5}.
+    """
+    from math import gamma
+
+    integral = 0.4 * gamma(0.4) * gamma(0.5) / gamma(0.9)
+    return 2.0 * 1.25**0.4 * integral * (mass**2 / (k_hertz**2 * speed)) ** 0.2
+
+
+def hertz_constants(sphere_radius, obstacle_curvature_radius, sphere_modulus, sphere_poisson, obstacle_modulus,
+                    obstacle_poisson):
+    """K (N/m^{3/2}) of Hertz's force and the coefficient C (N/m^{3/2}) of Mindlin's
+    tangential stiffness k_t = C sqrt(δ), for a sphere on a fixed obstacle.
+
+    The obstacle is a plane (curvature radius ``inf``) or a cylinder of radius r whose axis
+    lies in the contact plane: the contact is then elliptical, with principal relative radii
+    R_x = (1/R + 1/r)^{-1} and R_y = R, and Hertz's force is taken with their geometric mean
+    R* = sqrt(R_x R_y) (Johnson 1985, §4.2, the equivalent-sphere approximation).
+    E* = ((1 - ν₁²)/E₁ + (1 - ν₂²)/E₂)^{-1}, G* = ((2 - ν₁)/G₁ + (2 - ν₂)/G₂)^{-1} with
+    G = E / 2(1 + ν); K = (4/3) E* sqrt(R*), C = 8 G* sqrt(R*) (Mindlin 1949, as LIGGGHTS and
+    EDEM use it).
+
+    Returns
+    -------
+    (float, float)
+        K and C.
+    """
+    across = 1.0 / (1.0 / sphere_radius + 1.0 / obstacle_curvature_radius)  # R_x; R for a plane (r = inf)
+    effective_radius = np.sqrt(across * sphere_radius)
+    modulus = 1.0 / ((1 - sphere_poisson**2) / sphere_modulus + (1 - obstacle_poisson**2) / obstacle_modulus)
+    shear = [e / (2.0 * (1.0 + nu)) for e, nu in ((sphere_modulus, sphere_poisson),
+                                                  (obstacle_modulus, obstacle_poisson))]
+    shear_modulus = 1.0 / ((2 - sphere_poisson) / shear[0] + (2 - obstacle_poisson) / shear[1])
+    root = np.sqrt(effective_radius)
+    return 4.0 / 3.0 * modulus * root, 8.0 * shear_modulus * root

@@ -37,3 +37,16 @@ def release_offsets(seed, first_drop, n_drops, half_width, out):
     for i in range(n_drops):
         out[i] = half_width * (2.0 * uniform(seed, first_drop + i, 0) - 1.0)
     return out
+
+
+#: Counters of a drop's stream: 0 is the horizontal offset (shared with the map model); the
+#: DEM's release draws z and the spin from the next ones, so adding them changed no offset.
+Z_COUNTER, SPIN_COUNTERS = 1, (2, 3, 4)
+
+
+@njit(cache=True)
+def uniform_draws(seed, first_drop, n_drops, counter, out):
+    """Fill ``out[i]`` with the uniform [0, 1) number ``counter`` of drop first_drop + i."""
+    for i in range(n_drops):
+        out[i] = uniform(seed, first_drop + i, counter)
+    return out

@@ -23,17 +23,19 @@ DIMENSIONS = {
     "time": ("[time]", "1 ms"),
     "speed": ("[length] / [time]", "1 m/s"),
     "inverse_speed": ("[time] / [length]", "0.5 s/m"),
+    "angular_speed": ("1 / [time]", "5 rad/s"),
     "area": ("[length] ** 2", "30 cm^2"),
     "diffusivity": ("[length] ** 2 / [time]", "1.2 cm^2/s"),
     "density": ("[mass] / [length] ** 3", "7900 kg/m^3"),
     "stiffness": ("[mass] / [time] ** 2", "5e5 N/m"),
+    "pressure": ("[mass] / [length] / [time] ** 2", "193 GPa"),
     "fraction": ("", "0.5 %"),
 }
 
 
 #: The SI unit each kind converts to, as pint writes it back.
-SI_UNITS = {"length": "m", "angle": "rad", "time": "s", "speed": "m/s", "inverse_speed": "s/m",
-            "density": "kg/m^3", "stiffness": "N/m", "area": "m^2", "diffusivity": "m^2/s",
+SI_UNITS = {"length": "m", "angle": "rad", "time": "s", "speed": "m/s", "inverse_speed": "s/m", "angular_speed": "rad/s",
+            "density": "kg/m^3", "stiffness": "N/m", "pressure": "Pa", "area": "m^2", "diffusivity": "m^2/s",
             "fraction": ""}
 
 

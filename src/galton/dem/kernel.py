@@ -14,10 +14,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..contact import latching_spring, rolling_torque, spring_slider
+from ..contact import hertz_viscoelastic, latching_spring, rolling_torque, spring_slider
 from .events import next_contact_time
 
 N_SLOTS = 6
+#: Contact laws, as the surface table codes them (column 4).
+LATCHING_SPRING, HERTZ_MINDLIN = 0.0, 1.0
 _PIN_ID_STRIDE = 1 << 32
 
 
@@ -25,12 +27,20 @@ _PIN_ID_STRIDE = 1 << 32
 def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, max_overlap, spring, k1, surface, radius, inertia,
              dt, fx_sum, fy_sum, fz_sum, tx_sum, ty_sum, tz_sum):
     """Add the force and torque of one touching contact (overlap > 0) to the running sums;
-    update its history in place. ``surface`` is the row (K2, k_t, μ, η) of the slot's surface.
+    update its history in place. ``surface`` is the row of the slot's surface in the table
+    of :meth:`galton.dem.params.DemParams.surface_table`.
 
     Returns the new sums (fx, fy, fz, tx, ty, tz) on the sphere (N, N m).
     """
-    k2, k_t, mu, rolling_viscosity = surface[0], surface[1], surface[2], surface[3]
-    normal, max_overlap[slot] = latching_spring(overlap, max_overlap[slot], k1, k2)
+    mu, rolling_viscosity = surface[2], surface[3]
+    if surface[4] == HERTZ_MINDLIN:
+        # the obstacle is fixed: the overlap grows at minus the sphere's normal velocity
+        normal = hertz_viscoelastic(overlap, -(vx * nx + vy * ny + vz * nz), surface[5], surface[7])
+        k_t = surface[6] * math.sqrt(overlap)
+        max_overlap[slot] = max(max_overlap[slot], overlap)
+    else:
+        normal, max_overlap[slot] = latching_spring(overlap, max_overlap[slot], k1, surface[0])
+        k_t = surface[1]
     # Contact point at -R n: its velocity is v + ω × (-R n).
     ux = vx - radius * (wy * nz - wz * ny)
     uy = vy - radius * (wz * nx - wx * nz)
@@ -126,9 +136,11 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         pin index k of even and of odd rows.
     material : ndarray, shape (6,)
         Mass (kg), K1 (N/m), moment of inertia (kg m²), gravity (3, m/s²).
-    surface : ndarray, shape (4, 4)
+    surface : ndarray, shape (4, 8)
         Per surface (pins, back plate, cover plate, walls): K2 (N/m), k_t (N/m), μ,
-        rolling viscosity η (s/m).
+        rolling viscosity η (s/m), the contact law (:data:`LATCHING_SPRING` or
+        :data:`HERTZ_MINDLIN`), and for Hertz-Mindlin K (N/m^{3/2}), Mindlin's C (N/m^{3/2};
+        k_t = C sqrt(δ)) and the viscoelastic damping A (s).
     dt : float
         Time step (s).
     steps_per_sample, max_steps : int

@@ -4,7 +4,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..contact import sticking_tangential_stiffness
+from ..contact import (hertz_constants, hertz_contact_time, sticking_tangential_stiffness,
+                       viscoelastic_damping)
 from ..errors import ConfigError
 
 #: Fewest time steps per collision time accepted; 20 is the default.
@@ -27,6 +28,15 @@ DEVICES = ("cpu", "gpu")
 #: has one row per surface, in this order.
 SURFACES = ("pins", "back_plate", "cover_plate", "walls")
 
+#: Normal-and-tangential contact laws a surface can have: Walton & Braun's latching spring
+#: with the Cundall-Strack spring-slider (stiffness from β₀), or Hertz's force with
+#: viscoelastic damping and Mindlin's tangential stiffness (elastic constants from E and ν).
+CONTACT_LAWS = ("latching-spring", "hertz-mindlin")
+
+#: Elastic constants of AISI 304 stainless steel: E = 193 GPa, ν = 0.29 (ASM Handbook vol. 1,
+#: "Wrought stainless steels", room temperature), the default for the ball and every surface.
+STEEL_MODULUS, STEEL_POISSON = 193e9, 0.29
+
 
 @dataclass(frozen=True)
 class SurfaceMaterial:
@@ -45,15 +55,28 @@ class SurfaceMaterial:
     rolling_viscosity : float
         η (s/m): viscous rolling resistance, a rolling-friction coefficient η v at rolling
         speed v (0: off).
+    contact_law : str
+        One of :data:`CONTACT_LAWS`. Under ``"hertz-mindlin"`` e is the restitution at the
+        reference impact speed (``dem.overlap_reference_speed``) and rises towards 1 at lower
+        speeds, and the tangential stiffness is Mindlin's, from E and ν: β₀ is not used (the
+        sticking-regime β₀ then follows from ν, as Maw, Barber & Fawcett 1976 show).
+    youngs_modulus : float
+        E of the surface (Pa), for Hertz-Mindlin.
+    poisson_ratio : float
+        ν of the surface, for Hertz-Mindlin.
     """
 
     restitution: float
     friction: float
     tangential_restitution: float
     rolling_viscosity: float = 0.0
+    contact_law: str = "latching-spring"
+    youngs_modulus: float = STEEL_MODULUS
+    poisson_ratio: float = STEEL_POISSON
 
 
-def make_surface(name, restitution, friction, tangential_restitution, rolling_viscosity=0.0):
+def make_surface(name, restitution, friction, tangential_restitution, rolling_viscosity=0.0,
+                 contact_law="latching-spring", youngs_modulus=STEEL_MODULUS, poisson_ratio=STEEL_POISSON):
     """A checked :class:`SurfaceMaterial`; errors name ``{name}.{key}``.
 
     Raises
@@ -75,8 +98,18 @@ def make_surface(name, restitution, friction, tangential_restitution, rolling_vi
                           "must be in [-1, 1] (-1 smooth, +1 fully reversed)")
     if rolling_viscosity < 0:
         raise ConfigError(f"{name}.rolling_viscosity", f"{rolling_viscosity} s/m", "must be >= 0")
+    if contact_law not in CONTACT_LAWS:
+        raise ConfigError(f"{name}.contact_law", contact_law, f"must be one of {', '.join(CONTACT_LAWS)}")
+    _elastic(name, youngs_modulus, poisson_ratio)
     return SurfaceMaterial(float(restitution), float(friction), float(tangential_restitution),
-                           float(rolling_viscosity))
+                           float(rolling_viscosity), contact_law, float(youngs_modulus), float(poisson_ratio))
+
+
+def _elastic(section, modulus, poisson):
+    if not (np.isfinite(modulus) and modulus > 0):
+        raise ConfigError(f"{section}.youngs_modulus", f"{modulus:g} Pa", "must be positive")
+    if not -1 < poisson < 0.5:
+        raise ConfigError(f"{section}.poisson_ratio", poisson, "must be in (-1, 0.5) for a stable elastic solid")
 
 
 @dataclass(frozen=True)
@@ -103,6 +136,16 @@ class DemParams:
         One of :data:`INTEGRATORS`.
     device : str
         One of :data:`DEVICES`.
+    hertz : tuple
+        Per surface of :data:`SURFACES`, (K (N/m^{3/2}), Mindlin's C (N/m^{3/2}), A (s)) of
+        a Hertz-Mindlin surface (see :func:`galton.contact.hertz_constants`), zeros for a
+        latching-spring one.
+    youngs_modulus, poisson_ratio : float
+        The sphere's E (Pa) and ν, for Hertz-Mindlin surfaces.
+    contact_time : float
+        The shortest elastic contact time of the laws in use at the reference impact speed
+        (s): π sqrt(m/K1) for the latching spring, Hertz's t_H for a Hertz surface; the time
+        step is cut from it.
     """
 
     mass: float
@@ -116,6 +159,10 @@ class DemParams:
     time_limit: float
     integrator: str = "hybrid"
     device: str = "cpu"
+    hertz: tuple = ((0.0, 0.0, 0.0),) * len(SURFACES)
+    contact_time: float = None
+    youngs_modulus: float = STEEL_MODULUS
+    poisson_ratio: float = STEEL_POISSON
 
     @property
     def surfaces(self):
@@ -129,10 +176,12 @@ class DemParams:
                                              material.tangential_restitution)
 
     def surface_table(self):
-        """The kernel's per-surface table, shape (4, 4): K2 (N/m), k_t (N/m), μ, η (s/m) for
-        each surface of :data:`SURFACES`."""
+        """The kernel's per-surface table, shape (4, 8), one row per surface of
+        :data:`SURFACES`: K2 (N/m), k_t (N/m), μ, η (s/m), the law (index in
+        :data:`CONTACT_LAWS`), K, C (N/m^{3/2}) and A (s)."""
         return np.array([[self.stiffness / m.restitution**2, self.tangential_stiffness(name), m.friction,
-                          m.rolling_viscosity] for name, m in self.surfaces.items()], dtype=float)
+                          m.rolling_viscosity, CONTACT_LAWS.index(m.contact_law), *hertz]
+                         for (name, m), hertz in zip(self.surfaces.items(), self.hertz)], dtype=float)
 
     @property
     def collision_time(self):
@@ -162,14 +211,18 @@ def sphere_mass(diameter, density):
 
 def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None, max_overlap=0.005,
                     overlap_reference_speed=1.0, steps_per_collision=20, time_step=None, sample_interval=1e-3,
-                    time_limit=30.0, integrator="hybrid", device="cpu"):
+                    time_limit=30.0, integrator="hybrid", device="cpu", pin_diameter=None,
+                    youngs_modulus=STEEL_MODULUS, poisson_ratio=STEEL_POISSON):
     """Resolve user-level DEM settings into :class:`DemParams`.
 
     K1 is either given (``stiffness``, N/m) or follows from the largest allowed overlap: a
     particle hitting a fixed obstacle at ``overlap_reference_speed`` (m/s) stores its kinetic
     energy in the loading spring, ½ m v² = ½ K1 δ², with δ = ``max_overlap`` × particle
-    diameter. The time step is ``t_c / steps_per_collision`` unless ``time_step`` (s) is
-    given, shortened to a whole fraction of ``sample_interval``.
+    diameter. A Hertz-Mindlin surface takes its constants from the elastic moduli of the
+    sphere (``youngs_modulus``, ``poisson_ratio``) and the surface, and its damping from its
+    restitution at ``overlap_reference_speed``. The time step is the shortest elastic
+    contact time at that speed over ``steps_per_collision`` unless ``time_step`` (s) is given,
+    shortened to a whole fraction of ``sample_interval``.
 
     Parameters
     ----------
@@ -177,6 +230,8 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
         Sphere diameter (m).
     surfaces : dict
         ``{name: SurfaceMaterial}`` for every name of :data:`SURFACES`.
+    pin_diameter : float, optional
+        Pin diameter (m): the pins' curvature, needed when the pins are Hertz-Mindlin.
 
     Raises
     ------
@@ -204,7 +259,23 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
             raise ConfigError("dem.max_overlap", max_overlap, "so small that the stiffness it asks for overflows") \
                 from None
     _positive("dem.stiffness", stiffness, "N/m")
-    t_c = collision_time(mass, stiffness)
+    _elastic("dem", youngs_modulus, poisson_ratio)
+    hertz, contact_times = [], []
+    for name in SURFACES:
+        material = surfaces[name]
+        if material.contact_law != "hertz-mindlin":
+            hertz.append((0.0, 0.0, 0.0))
+            contact_times.append(collision_time(mass, stiffness))
+            continue
+        if name == "pins" and pin_diameter is None:
+            raise ConfigError("board.pin_diameter", None, "needed for Hertz-Mindlin pins")
+        curvature = 0.5 * pin_diameter if name == "pins" else np.inf
+        k_hertz, mindlin = hertz_constants(0.5 * particle_diameter, curvature, youngs_modulus, poisson_ratio,
+                                           material.youngs_modulus, material.poisson_ratio)
+        damping = viscoelastic_damping(mass, k_hertz, material.restitution, overlap_reference_speed)
+        hertz.append((float(k_hertz), float(mindlin), float(damping)))
+        contact_times.append(hertz_contact_time(mass, k_hertz, overlap_reference_speed))
+    t_c = min(contact_times)
     if time_step is None:
         if int(steps_per_collision) != steps_per_collision or steps_per_collision < MIN_STEPS_PER_COLLISION:
             raise ConfigError("dem.steps_per_collision", steps_per_collision,
@@ -213,9 +284,11 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
     _positive("dem.time_step", time_step, "s")
     if time_step > t_c / MIN_STEPS_PER_COLLISION:
         raise ConfigError("dem.time_step", f"{time_step:.3g} s",
-                          f"too large for the stiffness: the collision time is {t_c:.3g} s, "
+                          f"too large for the stiffness: the shortest contact time is {t_c:.3g} s, "
                           f"so dt must be <= {t_c / MIN_STEPS_PER_COLLISION:.3g} s")
     for name, material in surfaces.items():
+        if material.contact_law != "latching-spring":
+            continue
         # The latching spring unloads with K2 = K1 / e²: a quarter period of e (π/2) sqrt(m/K1),
         # which the step must resolve too.
         unloading = material.restitution * 0.5 * np.pi * np.sqrt(mass / stiffness)
@@ -236,7 +309,8 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
                           f"shorter than the time step {time_step:.3g} s")
     time_step = sample_interval / np.ceil(sample_interval / time_step - 1e-9)
     return DemParams(mass, float(stiffness), *(surfaces[name] for name in SURFACES), float(time_step),
-                     float(sample_interval), float(time_limit), integrator, device)
+                     float(sample_interval), float(time_limit), integrator, device, tuple(hertz), float(t_c),
+                     float(youngs_modulus), float(poisson_ratio))
 
 
 def _positive(key, value, unit):

@@ -22,7 +22,7 @@ from ..geometry import board_attrs
 from ..io import (atomic_output, batch_checksum, damaged_batches, load_ensemble, open_checked, settings_to_toml,
                   software_versions)
 from ..resources import check_memory
-from ..rng import MAX_SEED, release_offsets
+from ..rng import MAX_SEED, SPIN_COUNTERS, Z_COUNTER, release_offsets, uniform_draws
 from ..state import STATE
 from .kernel import simulate_drops
 from .params import SURFACES
@@ -61,14 +61,34 @@ def initial_states(board, release, seed, first_drop, count):
     """Release states of drops ``first_drop ... first_drop + count - 1``, shape (count, 9).
 
     At rest, a gap ``release.height`` above the first row's centre pin, offset uniformly
-    within ±``release.offset`` of the centre line, at mid-gap or resting on the back plate.
+    within ±``release.offset`` of the centre line; at mid-gap, resting on the back plate or
+    uniform over the clearance between the plates; spinning at up to ``release.spin``
+    (isotropic direction, magnitude uniform). Each number comes from the drop's own counter
+    of its stream (:mod:`galton.rng`), so a drop's release never depends on the others.
     """
     states = np.zeros((count, len(STATE)))
     offsets = release_offsets(seed, first_drop, count, release.offset, np.empty(count))
     states[:, 0] = board.centre_x + offsets
     states[:, 1] = board.contact_distance + release.height
     radius = 0.5 * board.particle_diameter
-    states[:, 2] = 0.5 * board.plate_gap if release.z == "mid-gap" else radius
+    if release.z == "mid-gap":
+        states[:, 2] = 0.5 * board.plate_gap
+    elif release.z == "back-plate":
+        states[:, 2] = radius
+    else:
+        clearance = board.plate_gap - 2.0 * radius
+        states[:, 2] = radius + clearance * uniform_draws(seed, first_drop, count, Z_COUNTER, np.empty(count))
+    if release.spin > 0.0:
+        cos_polar, azimuth, fraction = (2.0 * uniform_draws(seed, first_drop, count, SPIN_COUNTERS[0],
+                                                             np.empty(count)) - 1.0,
+                                        2.0 * np.pi * uniform_draws(seed, first_drop, count, SPIN_COUNTERS[1],
+                                                                    np.empty(count)),
+                                        uniform_draws(seed, first_drop, count, SPIN_COUNTERS[2], np.empty(count)))
+        sin_polar = np.sqrt(1.0 - cos_polar**2)
+        speed = release.spin * fraction
+        states[:, 6] = speed * sin_polar * np.cos(azimuth)
+        states[:, 7] = speed * sin_polar * np.sin(azimuth)
+        states[:, 8] = speed * cos_polar
     return states
 
 
@@ -173,7 +193,8 @@ def ensemble_attrs(config, drops, seed):
              "config_toml": settings_to_toml(config.settings), "drops": int(drops), "seed": int(seed),
              "sample_interval_s": params.sample_interval, "time_step_s": params.time_step,
              "time_limit_s": params.time_limit, "release_offset_m": config.release.offset,
-             "release_height_m": config.release.height, "release_z": config.release.z, **board_attrs(config.board)}
+             "release_height_m": config.release.height, "release_z": config.release.z,
+             "release_spin_rad_s": config.release.spin, **board_attrs(config.board)}
     for field in dataclasses.fields(params):
         if field.name not in SURFACES:
             attrs[f"dem_{field.name}"] = getattr(params, field.name)
