@@ -408,8 +408,8 @@ def test_drops_trapped_against_a_wall_are_counted_and_said(tmp_path):
     # The 3 cm board at 70°: its wall pockets are reported before the run, and the drops that
     # end in them are counted by where they stopped, on the run's last line and in the summary.
     config = tmp_path / "narrow.toml"
-    config.write_text('[board]\nwidth = "3 cm"\nrows = 30\nangle = "70 deg"\n[release]\nz = "back-plate"\n'
-                      '[dem]\ntime_limit = "4 s"\n')
+    config.write_text('[board]\nwidth = "3 cm"\nrows = 30\nangle = "70 deg"\nwall_pins = false\n'
+                      '[release]\nz = "back-plate"\nspin = "0 rad/s"\n[dem]\ntime_limit = "4 s"\n')
     out = tmp_path / "run"
     status, text, err = galton("run", str(config), "--drops", "40", "--out", str(out), "--no-progress")
     assert status == 0, err

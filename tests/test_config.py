@@ -71,6 +71,9 @@ def test_unknown_key_suggests_the_near_one(tmp_path):
     ({"walls.youngs_modulus": "0 GPa"}, "walls.youngs_modulus"),
     ({"dem.youngs_modulus": "193 m"}, "dem.youngs_modulus"),
     ({"dem.poisson_ratio": -1.0}, "dem.poisson_ratio"),
+    ({"board.wall_pins": "yes"}, "board.wall_pins"),
+    ({"board.pin_shape": "cube"}, "board.pin_shape"),
+    ({"board.pin_shape": "sphere", "board.pin_z": "1 m"}, "board.pin_z"),
 ])
 def test_bad_values_are_refused_with_their_key(override, key):
     with pytest.raises(ConfigError) as err:
@@ -104,7 +107,8 @@ def test_presets_parse_and_differ_only_in_angle_and_release(pair, differ):
 def test_reference_presets_differ_from_the_measured_ones_only_in_materials(angle):
     measured, reference = preset_settings(f"njit-{angle}"), preset_settings(f"njit-{angle}-reference")
     assert {s for s in measured if measured[s] != reference[s]} == {"pins", "back_plate", "cover_plate", "walls",
-                                                                    "release"}
+                                                                    "release", "board"}
+    assert {k for k in measured["board"] if measured["board"][k] != reference["board"][k]} == {"wall_pins"}
     assert load_config(f"njit-{angle}-reference").release.spin == 0.0  # the study's release, no spin
     config = load_config(f"njit-{angle}-reference")
     # the reference study's e = 0.6 everywhere, with galton 0.1's tangential spring k_t = 2/7 K1
@@ -149,7 +153,7 @@ def test_the_calibrated_preset_differs_from_njit_70_only_in_the_fitted_parameter
     diff = {(s, k) for s in default for k in default[s] if default[s][k] != calibrated[s][k]}
     # and in the release it was fitted with (galton 0.3's: on the back plate, no spin)
     assert diff == {("pins", "restitution"), ("pins", "friction"), ("back_plate", "friction"), ("release", "z"),
-                    ("release", "spin")}
+                    ("release", "spin"), ("board", "wall_pins")}
     text = preset_path("njit-70-oshman").read_text()
     assert "CALIBRATED" in text and "NOT a default" in text and "galton calibrate dem" in text
 

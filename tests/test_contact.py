@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from galton.contact import (hertz_constants, hertz_viscoelastic, latching_spring, rolling_torque, spring_slider,
+from galton.contact import (effective_radius, hertz_constants, hertz_viscoelastic, latching_spring, rolling_torque, spring_slider,
                             sticking_tangential_stiffness, viscoelastic_damping, viscoelastic_restitution)
 
 K1, E = 1000.0, 0.6
@@ -146,13 +146,14 @@ def test_viscoelastic_damping_inverts_the_restitution():
     assert viscoelastic_damping(mass, k_hertz, 1.0, 1.0) == 0.0
 
 
-def test_hertz_constants_of_a_sphere_on_a_plane_and_on_a_crossed_cylinder():
+def test_hertz_constants_of_a_sphere_on_a_plane_a_crossed_cylinder_and_a_sphere():
     radius, modulus, poisson = 1.5e-3, 200e9, 0.3
-    k_plane, c_plane = hertz_constants(radius, np.inf, modulus, poisson, modulus, poisson)
+    assert effective_radius(radius) == radius
+    k_plane, c_plane = hertz_constants(radius, modulus, poisson, modulus, poisson)
     effective_modulus = modulus / (2 * (1 - poisson**2))
     assert k_plane == pytest.approx(4 / 3 * effective_modulus * np.sqrt(radius), rel=1e-12)
     # Mindlin: k_t / k_n = C sqrt(δ) / (dF/dδ) = 2 (1 - ν) / (2 - ν) for like materials
     assert c_plane / (1.5 * k_plane) == pytest.approx(2 * (1 - poisson) / (2 - poisson), rel=1e-12)
-    k_pin, _ = hertz_constants(radius, 0.8e-3, modulus, poisson, modulus, poisson)
     relative = 1 / (1 / radius + 1 / 0.8e-3)
-    assert k_pin / k_plane == pytest.approx((relative / radius) ** 0.25, rel=1e-12)
+    assert effective_radius(radius, 0.8e-3, "sphere") == pytest.approx(relative, rel=1e-12)
+    assert effective_radius(radius, 0.8e-3, "cylinder") == pytest.approx(np.sqrt(relative * radius), rel=1e-12)

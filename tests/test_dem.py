@@ -582,3 +582,54 @@ def test_hertz_time_step_comes_from_the_hertz_contact_time():
     assert hertz.contact_time < latching.contact_time == latching.collision_time
     assert hertz.time_step <= hertz.contact_time / 20 < latching.time_step
     assert latching.hertz == ((0.0, 0.0, 0.0),) * 4
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_a_spherical_pin_deflects_out_of_the_plane(integrator):
+    # A ball passing 0.1 mm above a spherical pin's centre plane meets a tilted normal
+    # n = (-sqrt(a² - h²), 0, h) / a: v' = v - (1 + e)(v·n) n (frictionless); a cylinder
+    # would leave vz = 0.
+    config = galton.load_config("njit-90", {"board.pin_shape": "sphere", "release.spin": "0 rad/s",
+                                            **{f"{name}.friction": 0.0 for name in SURFACES}})
+    board, params = config.board, config.dem
+    a, h, speed = board.contact_distance, 1e-4, 0.3
+    state = np.zeros(9)
+    state[:3] = board.centre_x - np.sqrt(a**2 - h**2) - 1e-6, 0.0, board.pin_z + h
+    state[3] = speed
+    run = simulate(board, params, state, gravity=np.zeros(3), time_limit=2 * params.collision_time + 1e-6 / speed,
+                   histories=False, integrator=integrator)
+    assert run["pin_contacts"][0] == 1
+    normal = np.array([-np.sqrt(a**2 - h**2), 0.0, h]) / a
+    velocity = np.array([speed, 0.0, 0.0])
+    expected = velocity - (1 + params.pins.restitution) * (velocity @ normal) * normal
+    assert run["final_state"][0, 3:6] == pytest.approx(expected, abs=2e-3 * speed)
+    assert run["final_state"][0, 5] > 0.01 * speed  # out of the plane
+    cylinder = galton.load_config("njit-90", {f"{name}.friction": 0.0 for name in SURFACES})
+    flat = simulate(cylinder.board, cylinder.dem, state, gravity=np.zeros(3),
+                    time_limit=2 * params.collision_time + 1e-6 / speed, histories=False, integrator=integrator)
+    assert flat["pin_contacts"][0] == 1 and flat["final_state"][0, 5] == 0.0
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_half_pins_on_the_walls_conserve_energy_when_elastic(integrator):
+    # Drops let go against the left wall of a narrow walled board bounce off its half pins;
+    # elastic and frictionless, the energy holds to the usual contact-start error.
+    config = galton.load_config("njit-90", {"board.width": "3 cm", "board.rows": 30, "board.wall_pins": True,
+                                            **{f"{name}.{key}": value for name in SURFACES
+                                               for key, value in (("restitution", 1.0), ("friction", 0.0))}})
+    board, params = config.board, config.dem
+    start = initial_states(board, config.release, 0, 0, 4)
+    start[:, 0] = 0.5 * board.particle_diameter + 1e-4 + np.arange(4) * 2e-4
+    run = simulate(board, params, start, time_limit=1.5, integrator=integrator)
+    wall_pins = board.pin_positions()[board.pin_positions()[:, 1] == 0.0][:, 1:]
+    for i in range(4):
+        history = run["history"][i, : run["samples"][i]].astype(float)
+        near = np.min(np.hypot(history[:, 0, None] - wall_pins[None, :, 0], history[:, 1, None] - wall_pins[None, :, 1]),
+                      axis=1)
+        assert near.min() < 1.02 * board.contact_distance  # it met a half pin (sampled every 1 ms)
+        free = _free_samples(board, history)
+        energy = _energy(params, board, history)
+        assert np.ptp(energy[free]) < 2e-2 * params.mass * board.in_plane_gravity() * board.height
+    plain = galton.load_config(config.settings, {"board.wall_pins": False})
+    other = simulate(plain.board, plain.dem, start, time_limit=1.5, integrator=integrator)
+    assert not np.allclose(other["final_state"][:, :2], run["final_state"][:, :2])  # the half pins acted

@@ -58,12 +58,21 @@ def test_parabola_grazing_just_inside_a_pin_is_caught(inside):
     assert expected - 2 * TOLERANCE <= hit <= expected + 1e-12
 
 
+def _pin_distance(board, points):
+    """Distance of each point (..., 3) to the nearest pin: its axis, or its centre if spherical."""
+    pins = board.pin_positions()[:, 1:]
+    if board.pin_shape == "sphere":
+        pins = np.column_stack([pins, np.full(len(pins), board.pin_z)])
+        return cKDTree(pins).query(points)[0]
+    return cKDTree(pins).query(points[..., :2])[0]
+
+
 def _brute_force_contact(state, gravity, board, exit_y, t_end, step):
     """First time on a grid of ``step`` at which the sphere touches anything (or exits)."""
     t = np.arange(0.0, t_end, step)
     position = state[:3] + np.outer(t, state[3:6]) + 0.5 * np.outer(t**2, gravity)
     radius = 0.5 * board.particle_diameter
-    distance, _ = cKDTree(board.pin_positions()[:, 1:]).query(position[:, :2])
+    distance = _pin_distance(board, position)
     touching = ((distance <= board.contact_distance) | (position[:, 2] <= radius)
                 | (position[:, 2] >= board.plate_gap - radius) | (position[:, 0] <= radius)
                 | (position[:, 0] >= board.width - radius) | (position[:, 1] <= exit_y))
@@ -73,14 +82,19 @@ def _brute_force_contact(state, gravity, board, exit_y, t_end, step):
 def _touching_at(state, gravity, board, exit_y, t):
     x, y, z = state[:3] + state[3:6] * t + 0.5 * gravity * t**2
     radius = 0.5 * board.particle_diameter
-    distance, _ = cKDTree(board.pin_positions()[:, 1:]).query([x, y])
+    distance = _pin_distance(board, np.array([x, y, z]))
     return (distance <= board.contact_distance or z <= radius or z >= board.plate_gap - radius or x <= radius
             or x >= board.width - radius or y <= exit_y)
 
 
-@pytest.mark.parametrize("preset, gravity_scale", [("njit-90", 1.0), ("njit-70", 1.0), ("njit-90", 0.0)])
-def test_next_contact_time_matches_a_fine_search_on_random_flights(preset, gravity_scale):
-    config = galton.load_config(preset, {"board.rows": 12, "board.width": "4 cm"})
+@pytest.mark.parametrize("preset, gravity_scale, pins", [("njit-90", 1.0, {}), ("njit-70", 1.0, {}),
+                                                         ("njit-90", 0.0, {}),
+                                                         ("njit-70", 1.0, {"board.pin_shape": "sphere",
+                                                                           "board.pin_z": "1/16 in"}),
+                                                         ("njit-70", 1.0, {"board.wall_pins": True,
+                                                                           "board.width": "3 cm"})])
+def test_next_contact_time_matches_a_fine_search_on_random_flights(preset, gravity_scale, pins):
+    config = galton.load_config(preset, {"board.rows": 12, "board.width": "4 cm", **pins})
     board = config.board
     geometry, _, _, exit_y = kernel_arguments(board, config.dem)
     gravity = board.gravity() * gravity_scale

@@ -38,15 +38,18 @@ def test_wall_pockets_are_found_and_a_width_that_avoids_them_is_one():
     from galton.dem.runner import simulate
     from galton.geometry import pocket_free_width, wall_pockets
 
-    # The presets' outermost odd-row pins stand 1.985 mm from each wall: a 1.19 mm gap.
-    pockets = wall_pockets(galton.load_config("njit-90").board)
+    # The reference lattice's outermost odd-row pins stand 1.985 mm from each wall: a 1.19 mm
+    # gap (the measured-materials presets move them onto the walls).
+    pockets = wall_pockets(galton.load_config("njit-90-reference").board)
+    assert not wall_pockets(galton.load_config("njit-90").board)
     assert [(p["wall"], p["parity"]) for p in pockets] == [("left", 1), ("right", 1)]
     assert pockets[0]["distance"] == pytest.approx(1.985e-3, abs=1e-6)
     assert pockets[0]["gap"] == pytest.approx(1.19125e-3, abs=1e-6)
 
     def rests_against_the_wall(width):
         # A ball let go against the left wall, just above the outermost odd-row pin, on the 70° board.
-        config = galton.load_config("njit-70", {"board.width": f"{width!r} m", "board.rows": 6})
+        config = galton.load_config("njit-70", {"board.width": f"{width!r} m", "board.rows": 6,
+                                                "board.wall_pins": False})
         board = config.board
         radius = 0.5 * board.particle_diameter
         pin_x = board.centre_x + (board.row_pin_range(1)[0] + board.row_offset) * board.pin_pitch
@@ -59,6 +62,31 @@ def test_wall_pockets_are_found_and_a_width_that_avoids_them_is_one():
     # the 3 cm board of the issue: reported, and the ball does stay there
     assert rests_against_the_wall(0.03) == (True, True)
     # the width the check proposes: no pocket, and the same ball leaves the board
-    width = pocket_free_width(galton.load_config("njit-70", {"board.width": "3 cm"}).board)
+    width = pocket_free_width(galton.load_config("njit-70", {"board.width": "3 cm", "board.wall_pins": False}).board)
     assert abs(width - 0.03) < 0.0079375
     assert rests_against_the_wall(width) == (False, False)
+
+
+def test_half_pins_on_the_walls_remove_the_pockets_and_free_the_ball():
+    from galton.dem.runner import simulate
+    from galton.geometry import wall_pockets
+
+    plain = galton.load_config("njit-70", {"board.width": "3 cm", "board.rows": 6, "board.wall_pins": False}).board
+    walled = galton.load_config("njit-70", {"board.width": "3 cm", "board.rows": 6, "board.wall_pins": True})
+    board = walled.board
+    assert wall_pockets(plain) and not wall_pockets(board)
+    # the odd rows' outermost pins (3.09 mm from the walls) moved onto the walls: same count
+    assert board.wall_pin_sides(1) == (True, True) and board.wall_pin_sides(0) == (False, False)
+    assert board.row_pin_range(1) == (plain.row_pin_range(1)[0] + 1, plain.row_pin_range(1)[1] - 1)
+    pins = board.pin_positions()
+    assert board.pin_count() == plain.pin_count() == len(pins)
+    on_walls = pins[(pins[:, 1] == 0.0) | (pins[:, 1] == board.width)]
+    assert len(on_walls) == 2 * 3 and set(on_walls[:, 0]) == {1, 3, 5}
+    # the ball that rests in the plain board's pocket leaves the walled board
+    radius = 0.5 * plain.particle_diameter
+    pin_x = plain.centre_x + (plain.row_pin_range(1)[0] + plain.row_offset) * plain.pin_pitch
+    above = np.sqrt(max(plain.contact_distance**2 - (pin_x - radius) ** 2, 0.0))
+    state = np.zeros(9)
+    state[:3] = radius + 1e-6, -plain.row_spacing + above + 2e-4, radius + 1e-6
+    run = simulate(board, walled.dem, state, time_limit=3.0, histories=False)
+    assert run["exited"][0] and run["pin_contacts"][0] >= 1

@@ -56,6 +56,8 @@ from galton.analysis.velocities import mean_with_interval
 from galton.dem.params import SURFACES
 from galton.dem.runner import initial_states, run_dem, simulate
 
+PIN_DENSITY_FACTOR = 1e6
+
 #: LIGGGHTS atom types: the ball, and one material per surface.
 TYPES = {"ball": 1, "pins": 2, "back_plate": 3, "cover_plate": 4, "walls": 5}
 #: Impact speeds (m/s) and tangential-to-normal ratios ψ of the single-impact comparison.
@@ -134,22 +136,33 @@ def write_pin_mesh(board, path, facets, near=None, reach=None):
     return len(pins)
 
 
-def write_case(config, initial, folder, time_limit, gravity=True, dump_every=None, facets=32, near_pins=False):
+def write_case(config, initial, folder, time_limit, gravity=True, dump_every=None, facets=32, near_pins=False,
+               skin=None, curvature_factor=1.1):
     """Write ``in.galton``, ``data.galton`` and ``pins.vtk`` for balls starting at ``initial``
-    (n, 9); ``near_pins`` meshes only the pins near the starting positions (single impacts).
+    (n, 9); ``near_pins`` meshes only the pins near the starting positions (single impacts);
+    ``skin`` is LIGGGHTS' neighbour skin (m; default 0.1 d_b: a mesh contact costs per
+    candidate triangle, so a small skin, rebuilt more often, is the faster).
 
     Returns the dump file name.
     """
     board, params = config.board, config.dem
     folder = Path(folder)
+    skin = 0.1 * board.particle_diameter if skin is None else skin
     density = params.mass / (np.pi / 6 * board.particle_diameter**3)
     exit_y = -board.height - board.contact_distance
     lines = [f"{i + 1} 1 {board.particle_diameter:.12g} {density:.12g} {s[0]:.15g} {s[1]:.15g} {s[2]:.15g}"
              for i, s in enumerate(initial)]
     velocities = [f"{i + 1} {s[3]:.15g} {s[4]:.15g} {s[5]:.15g} {s[6]:.15g} {s[7]:.15g} {s[8]:.15g}"
                   for i, s in enumerate(initial)]
-    write_pin_mesh(board, folder / "pins.vtk", facets, near=initial[:, :2] if near_pins else None,
-                   reach=3 * board.contact_distance)
+    spheres = board.pin_shape == "sphere"
+    if spheres:  # frozen atoms, never integrated, 10⁶ times as dense: the reduced mass is the ball's
+        for k, (_, x, y) in enumerate(board.pin_positions()):
+            lines.append(f"{len(initial) + k + 1} 2 {board.pin_diameter:.12g} {density * PIN_DENSITY_FACTOR:.12g} "
+                         f"{x:.15g} {y:.15g} {board.pin_z:.15g}")
+            velocities.append(f"{len(initial) + k + 1} 0 0 0 0 0 0")
+    else:
+        write_pin_mesh(board, folder / "pins.vtk", facets, near=initial[:, :2] if near_pins else None,
+                       reach=3 * board.contact_distance)
     top = float(initial[:, 1].max()) + 0.01
     (folder / "data.galton").write_text(
         "galton board for LIGGGHTS\n\n"
@@ -161,7 +174,8 @@ def write_case(config, initial, folder, time_limit, gravity=True, dump_every=Non
     friction = {name: m.friction for name, m in surfaces.items()}
     hertz = surfaces["pins"].contact_law == "hertz-mindlin"
     if hertz:
-        pin_modulus, pin_poisson = pin_material(board, params)
+        pin_modulus, pin_poisson = (pin_material(board, params) if not spheres
+                                    else (surfaces["pins"].youngs_modulus, surfaces["pins"].poisson_ratio))
         moduli = [params.youngs_modulus, pin_modulus] + [surfaces[n].youngs_modulus for n in SURFACES[1:]]
         ratios = [params.poisson_ratio, pin_poisson] + [surfaces[n].poisson_ratio for n in SURFACES[1:]]
         materials = f"""fix m1 all property/global youngsModulus peratomtype {" ".join(f"{v:.10g}" for v in moduli)}
@@ -186,6 +200,11 @@ fix m4 all property/global gammat peratomtypepair {_pair_table({n: 0.0 for n in 
 fix m5 all property/global coefficientFriction peratomtypepair {_pair_table(friction)}"""
         model = "model hooke/stiffness tangential history"
         keywords = "tangential_damping off"
+    # Mesh faces of one pin that meet at under the "curvature" angle count as one surface, so
+    # that a ball touches a pin once, not once per face (see the module docstring).
+    pin_mesh = (f"fix pinmesh all mesh/surface file pins.vtk type 2 curvature {curvature_factor * 360 / facets:.6g}"
+                f"{' curvature_tolerant yes' if curvature_factor > 1 else ''}\n"
+                f"fix pins balls wall/gran {model} mesh n_meshes 1 meshes pinmesh {keywords}")
     g = board.gravity()
     gravity_magnitude = float(np.linalg.norm(g))
     dump_every = dump_every or params.steps_per_sample
@@ -199,16 +218,15 @@ newton off
 communicate single vel yes
 units si
 read_data data.galton
-neighbor {0.5 * board.particle_diameter:.6g} bin
-neigh_modify delay 0 every 1 check yes exclude type 1 1
+neighbor {skin:.6g} bin
+neigh_modify delay 0 every 1 check yes exclude type 1 1{" exclude type 2 2" if spheres else ""}
 hard_particles yes
 {materials}
 pair_style gran {model} {keywords}
 pair_coeff * *
 timestep {params.time_step:.15g}
 group balls type 1
-fix pinmesh all mesh/surface file pins.vtk type 2 curvature {1.1 * 360 / facets:.6g} curvature_tolerant yes
-fix pins balls wall/gran {model} mesh n_meshes 1 meshes pinmesh {keywords}
+{"" if spheres else pin_mesh}
 fix integrate balls nve/sphere
 {"" if not gravity else f"fix gravity balls gravity {gravity_magnitude:.12g} vector {g[0]:.12g} {g[1]:.12g} {g[2]:.12g}"}
 fix back balls wall/gran {model} primitive type 3 zplane 0.0 {keywords}
@@ -306,8 +324,9 @@ def impact_states(board, target, normal_speeds, psis, gap=1e-6):
         state = np.zeros(9)
         k = i - len(psis) // 2
         x = board.centre_x + k * board.pin_pitch
-        if target == "pin":
-            state[:3] = x - board.contact_distance - gap, 0.0, 0.5 * board.plate_gap
+        if target == "pin":  # in the plane of a spherical pin's centre: head-on
+            state[:3] = x - board.contact_distance - gap, 0.0, board.pin_z if board.pin_shape == "sphere" \
+                else 0.5 * board.plate_gap
             state[3], state[5] = speed, psi * speed
         else:
             state[:3] = x + 0.5 * board.pin_pitch, -board.row_spacing / 3, radius + gap
@@ -363,7 +382,11 @@ def main():
     parser.add_argument("--law", choices=("latching-spring", "hertz-mindlin"), default="latching-spring",
                         help="the contact law of every surface in galton; LIGGGHTS runs its nearest")
     parser.add_argument("--elastic", action="store_true", help="e = 1 on every surface")
+    parser.add_argument("--pins", choices=("spheres", "cylinders"), default="spheres",
+                        help="spheres in both codes (exact), or cylinders (a mesh in LIGGGHTS: see above)")
     parser.add_argument("--facets", type=int, default=32, help="faces of each pin's prism in LIGGGHTS")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a config override for both codes, e.g. board.rows=30 (repeat)")
     parser.add_argument("--check", action="store_true", help="only the single-impact comparisons")
     parser.add_argument("--keep", help="keep the LIGGGHTS cases in this folder")
     args = parser.parse_args()
@@ -371,10 +394,19 @@ def main():
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="galton-liggghts-"))
     work.mkdir(parents=True, exist_ok=True)
     overrides = {f"{name}.contact_law": args.law for name in SURFACES}
+    if args.pins == "spheres":
+        overrides["board.pin_shape"] = "sphere"
     if args.elastic:
         overrides.update({f"{name}.restitution": 1.0 for name in SURFACES})
+    for pair in args.set:
+        key, value = pair.split("=", 1)
+        overrides[key] = int(value) if value.isdigit() else value
     for preset in args.preset or ["njit-90", "njit-70"]:
         config = galton.load_config(preset, overrides)
+        if args.pins == "spheres":  # in the plane the ball rides in: on the back plate if tilted
+            radius = 0.5 * config.board.particle_diameter
+            tilted = config.board.gravity()[2] != 0.0
+            config = galton.load_config(preset, {**overrides, "board.pin_z": f"{radius if tilted else 0.5 * config.board.plate_gap} m"})
         folder = work / config.name
         folder.mkdir(exist_ok=True)
         print(f"\n{config.name}, {args.law}{' (elastic)' if args.elastic else ''}: single impacts, galton | LIGGGHTS")

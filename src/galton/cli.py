@@ -130,7 +130,8 @@ def _warn_of_wall_pockets(board):
         first = pockets[0]
         rows = "even" if first["parity"] == 0 else "odd"
         width = pocket_free_width(board)
-        cure = f"a board.width of {width * 100:.5g} cm avoids it" if width else "no nearby width avoids it"
+        cure = (f"a board.width of {width * 100:.5g} cm or board.wall_pins = true avoids it" if width
+                else "board.wall_pins = true avoids it")
         print(f"galton: warning: board.width = {board.width * 100:.5g} cm: the outermost pins of {rows} rows stand "
               f"{first['distance'] * 1e3:.4g} mm from the {'walls' if len(pockets) > 1 else first['wall'] + ' wall'}, "
               f"a {first['gap'] * 1e3:.3g} mm gap narrower than the ball ({board.particle_diameter * 1e3:.4g} mm), "

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .dem.params import CONTACT_LAWS, DEVICES, INTEGRATORS, SURFACES, DemParams, make_dem_params, make_surface
 from .errors import ConfigError
-from .geometry import LATTICES, Board
+from .geometry import LATTICES, PIN_SHAPES, Board
 from .map_model import MapParams, check_kick
 from .release import RELEASE_Z, Release
 from .rng import MAX_SEED
@@ -26,12 +26,13 @@ from .units import to_si
 PRESETS = ("njit-90", "njit-70", "njit-90-reference", "njit-70-reference", "njit-70-oshman")
 DEFAULT_PRESET = "njit-90"
 
-#: section -> key -> kind. Kinds are unit kinds of :mod:`galton.units`, or int/float/choice.
+#: section -> key -> kind. Kinds are unit kinds of :mod:`galton.units`, or int/float/bool/choice.
 SCHEMA = {
     "board": {
         "lattice": ("choice", LATTICES), "row_spacing": "length", "pin_pitch": "length",
         "pin_diameter": "length", "particle_diameter": "length", "rows": "int", "width": "length",
-        "plate_gap": "length", "angle": "angle",
+        "plate_gap": "length", "angle": "angle", "pin_shape": ("choice", PIN_SHAPES), "pin_z": "length",
+        "wall_pins": "bool",
     },
     "release": {"offset": "length", "height": "length", "z": ("choice", RELEASE_Z), "spin": "angular_speed"},
     "dem": {
@@ -182,6 +183,10 @@ def _value(settings, section, key, positive=True):
         if raw > MAX_SEED:
             raise ConfigError(dotted, raw, f"must be below 2**63 ({MAX_SEED + 1})")
         return raw
+    if kind == "bool":
+        if not isinstance(raw, bool):
+            raise ConfigError(dotted, raw, "must be true or false")
+        return raw
     if kind == "float":
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
             raise ConfigError(dotted, raw, "must be a plain number")
@@ -212,6 +217,9 @@ def build_config(settings, name=""):
         plate_gap=get("board", "plate_gap", 1.1 * particle_diameter),
         angle=get("board", "angle"),
         lattice=get("board", "lattice", "triangular"),
+        pin_shape=get("board", "pin_shape", "cylinder"),
+        pin_z=_value(settings, "board", "pin_z", positive=False),
+        wall_pins=get("board", "wall_pins", False),
     )
     offset = get("release", "offset", 0.0, positive=False)
     free = 0.5 * board.width - 0.5 * particle_diameter
@@ -232,7 +240,7 @@ def build_config(settings, name=""):
         if absent:
             raise ConfigError(f"{surface}.{absent[0]}", None, "missing: every surface needs its material")
         surfaces[surface] = make_surface(surface, **{k: v for k, v in values.items() if v is not None})
-    dem = make_dem_params(particle_diameter, surfaces, pin_diameter=board.pin_diameter,
+    dem = make_dem_params(particle_diameter, surfaces, pin_diameter=board.pin_diameter, pin_shape=board.pin_shape,
                           **{k: v for k, v in dem_kwargs.items() if v is not None})
     map_params = MapParams(c=get("map", "c"), drops=get("map", "drops", 10000), seed=get("map", "seed", 0))
     check_kick(map_params.c, board)

@@ -313,15 +313,24 @@ def hertz_contact_time(mass, k_hertz, speed):
     return 2.0 * 1.25**0.4 * integral * (mass**2 / (k_hertz**2 * speed)) ** 0.2
 
 
-def hertz_constants(sphere_radius, obstacle_curvature_radius, sphere_modulus, sphere_poisson, obstacle_modulus,
-                    obstacle_poisson):
-    """K (N/m^{3/2}) of Hertz's force and the coefficient C (N/m^{3/2}) of Mindlin's
-    tangential stiffness k_t = C sqrt(δ), for a sphere on a fixed obstacle.
+def effective_radius(sphere_radius, obstacle_radius=np.inf, obstacle="plane"):
+    """Hertz's effective radius R* (m) of a sphere of radius R on a fixed obstacle.
 
-    The obstacle is a plane (curvature radius ``inf``) or a cylinder of radius r whose axis
-    lies in the contact plane: the contact is then elliptical, with principal relative radii
-    R_x = (1/R + 1/r)^{-1} and R_y = R, and Hertz's force is taken with their geometric mean
-    R* = sqrt(R_x R_y) (Johnson 1985, §4.2, the equivalent-sphere approximation).
+    A plane: R. A sphere of radius r: R r / (R + r). A cylinder of radius r whose axis lies
+    in the contact plane: the contact is elliptical, with principal relative radii
+    R_x = (1/R + 1/r)^{-1} and R_y = R, and R* = sqrt(R_x R_y), their geometric mean
+    (Johnson 1985, §4.2, the equivalent-sphere approximation).
+    """
+    if obstacle == "plane":
+        return sphere_radius
+    across = 1.0 / (1.0 / sphere_radius + 1.0 / obstacle_radius)
+    return across if obstacle == "sphere" else np.sqrt(across * sphere_radius)
+
+
+def hertz_constants(radius, sphere_modulus, sphere_poisson, obstacle_modulus, obstacle_poisson):
+    """K (N/m^{3/2}) of Hertz's force and the coefficient C (N/m^{3/2}) of Mindlin's
+    tangential stiffness k_t = C sqrt(δ), for effective radius R* (:func:`effective_radius`).
+
     E* = ((1 - ν₁²)/E₁ + (1 - ν₂²)/E₂)^{-1}, G* = ((2 - ν₁)/G₁ + (2 - ν₂)/G₂)^{-1} with
     G = E / 2(1 + ν); K = (4/3) E* sqrt(R*), C = 8 G* sqrt(R*) (Mindlin 1949, as LIGGGHTS and
     EDEM use it).
@@ -331,11 +340,9 @@ def hertz_constants(sphere_radius, obstacle_curvature_radius, sphere_modulus, sp
     (float, float)
         K and C.
     """
-    across = 1.0 / (1.0 / sphere_radius + 1.0 / obstacle_curvature_radius)  # R_x; R for a plane (r = inf)
-    effective_radius = np.sqrt(across * sphere_radius)
     modulus = 1.0 / ((1 - sphere_poisson**2) / sphere_modulus + (1 - obstacle_poisson**2) / obstacle_modulus)
     shear = [e / (2.0 * (1.0 + nu)) for e, nu in ((sphere_modulus, sphere_poisson),
                                                   (obstacle_modulus, obstacle_poisson))]
     shear_modulus = 1.0 / ((2 - sphere_poisson) / shear[0] + (2 - obstacle_poisson) / shear[1])
-    root = np.sqrt(effective_radius)
+    root = np.sqrt(radius)
     return 4.0 / 3.0 * modulus * root, 8.0 * shear_modulus * root

@@ -22,6 +22,9 @@ BYTES_PER_PIN = 256
 
 STANDARD_GRAVITY = 9.80665  # m/s^2
 LATTICES = ("triangular", "rectangular")
+#: Pin shapes: cylinders from plate to plate (the NJIT board), or spheres (studs, or the
+#: frozen spheres a general DEM code such as LIGGGHTS uses for pins) centred at ``pin_z``.
+PIN_SHAPES = ("cylinder", "sphere")
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,15 @@ class Board:
         Board angle from the horizontal, θ (rad); π/2 is a vertical board.
     lattice : str
         ``"triangular"`` (staggered rows) or ``"rectangular"``.
+    pin_shape : str
+        One of :data:`PIN_SHAPES`.
+    pin_z : float
+        Height of spherical pins' centres above the back plate (m); mid-gap when not given.
+    wall_pins : bool
+        Half pins on the side walls, as real boards have: in each row whose outermost pin
+        would stand within R + a of a wall (a pocket a ball can rest in, or a gap it cannot
+        pass; see :func:`wall_pockets`), that pin is moved onto the wall, a half pin centred
+        on the wall's plane.
     """
 
     row_spacing: float
@@ -59,8 +71,13 @@ class Board:
     plate_gap: float
     angle: float
     lattice: str = "triangular"
+    pin_shape: str = "cylinder"
+    pin_z: float = None
+    wall_pins: bool = False
 
     def __post_init__(self):
+        if self.pin_z is None:
+            object.__setattr__(self, "pin_z", 0.5 * self.plate_gap)
         validate_board(self)
 
     @property
@@ -100,19 +117,39 @@ class Board:
         return g * np.sin(self.angle)
 
     def row_pin_range(self, parity):
-        """Lowest and highest pin index k of a row of this parity (0 even, 1 odd)."""
+        """Lowest and highest index k of the lattice pins of a row of this parity (0 even,
+        1 odd), at x = centre + (k + parity × offset) p; without the pins moved onto the
+        walls (see :meth:`wall_pin_sides`)."""
+        k_low, k_high = self._lattice_range(parity)
+        left, right = self.wall_pin_sides(parity)
+        return k_low + left, k_high - right
+
+    def _lattice_range(self, parity):
         shift = parity * self.row_offset
         k_low = int(np.ceil(-self.centre_x / self.pin_pitch - shift - 1e-9))
         k_high = int(np.floor((self.width - self.centre_x) / self.pin_pitch - shift + 1e-9))
         return k_low, k_high
 
+    def wall_pin_sides(self, parity):
+        """(left, right): whether the rows of this parity have a half pin on that wall."""
+        if not self.wall_pins:
+            return False, False
+        k_low, k_high = self._lattice_range(parity)
+        shift = parity * self.row_offset
+        near = 0.5 * self.particle_diameter + self.contact_distance
+        left = self.centre_x + (k_low + shift) * self.pin_pitch
+        right = self.width - self.centre_x - (k_high + shift) * self.pin_pitch
+        return bool(left < near), bool(right < near)
+
     def pin_count(self):
-        """Number of pins on the board (computed without listing them)."""
-        per_row = [high - low + 1 for low, high in (self.row_pin_range(0), self.row_pin_range(1))]
+        """Number of pins on the board, half pins on the walls included (computed without
+        listing them)."""
+        per_row = [high - low + 1 + sum(self.wall_pin_sides(parity))
+                   for parity, (low, high) in enumerate((self.row_pin_range(0), self.row_pin_range(1)))]
         return per_row[0] * ((self.rows + 1) // 2) + per_row[1] * (self.rows // 2)
 
     def pin_positions(self):
-        """Centres of all pins.
+        """Centres of all pins, the half pins on the walls (at x = 0 and x = width) included.
 
         Returns
         -------
@@ -127,6 +164,10 @@ class Board:
             rr, kk = np.meshgrid(row_index, k, indexing="ij")
             x = self.centre_x + (kk + parity * self.row_offset) * self.pin_pitch
             blocks.append(np.column_stack([rr.ravel(), x.ravel(), self.row_y(rr.ravel())]))
+            for on_wall, wall_x in zip(self.wall_pin_sides(parity), (0.0, self.width)):
+                if on_wall:
+                    blocks.append(np.column_stack([row_index, np.full(len(row_index), wall_x),
+                                                   self.row_y(row_index)]))
         pins = np.concatenate(blocks)
         return pins[np.lexsort((pins[:, 1], pins[:, 0]))]
 
@@ -188,6 +229,11 @@ def validate_board(board):
         raise ConfigError("board.rows", board.rows, "must be a positive whole number")
     if board.lattice not in LATTICES:
         raise ConfigError("board.lattice", board.lattice, f"must be one of {', '.join(LATTICES)}")
+    if board.pin_shape not in PIN_SHAPES:
+        raise ConfigError("board.pin_shape", board.pin_shape, f"must be one of {', '.join(PIN_SHAPES)}")
+    if board.pin_shape == "sphere" and not (np.isfinite(board.pin_z) and 0 <= board.pin_z <= board.plate_gap):
+        raise ConfigError("board.pin_z", f"{board.pin_z:g} m",
+                          f"spherical pins' centres must lie between the plates, 0 to {board.plate_gap:g} m")
     if not 0 < board.angle <= np.pi / 2 + 1e-12:
         raise ConfigError("board.angle", f"{np.degrees(board.angle):g} deg", "must be in (0, 90] deg")
     d_b = board.particle_diameter
@@ -243,4 +289,5 @@ def board_attrs(board):
         "particle_diameter_m": board.particle_diameter, "contact_distance_m": board.contact_distance,
         "plate_gap_m": board.plate_gap, "angle_deg": float(np.degrees(board.angle)),
         "in_plane_gravity_m_s2": float(board.in_plane_gravity()), "row_offset": board.row_offset,
+        "pin_shape": board.pin_shape, "pin_z_m": board.pin_z, "wall_pins": int(board.wall_pins),
     }

@@ -2,7 +2,8 @@
 
 Between contacts the sphere's centre follows the parabola ``p(t) = p₀ + v t + g t²/2``. A
 plate or a side wall is reached at a root of a quadratic; a pin (the centre coming within
-the contact distance a of its axis) at the first root of the quartic
+the contact distance a of its axis, or of its centre for a spherical pin) at the first root
+of the quartic
 ``f(t) = |p(t) - c|² - a²``, found exactly: the quartic is split at its critical points
 (the roots of the cubic f′, themselves split at the roots of the quadratic f″) into
 monotone pieces, and the first piece that reaches f ≤ 0 is bisected. Times are in s from
@@ -86,8 +87,8 @@ def first_crossing(height, speed, acceleration):
 
 
 @njit(cache=True)
-def pin_contact_time(dx, dy, vx, vy, ax, ay, reach, t_start, t_end, tolerance):
-    """Earliest t in [t_start, t_end] at which ``|(dx, dy) + v t + a t²/2| ≤ reach``.
+def pin_contact_time(dx, dy, vx, vy, ax, ay, reach, t_start, t_end, tolerance, dz=0.0, vz=0.0, az=0.0):
+    """Earliest t in [t_start, t_end] at which ``|(dx, dy, dz) + v t + a t²/2| ≤ reach``.
 
     Parameters
     ----------
@@ -101,6 +102,9 @@ def pin_contact_time(dx, dy, vx, vy, ax, ay, reach, t_start, t_end, tolerance):
         The window searched (s).
     tolerance : float
         Width of the final bracket (s).
+    dz, vz, az : float
+        For a spherical pin, the same across the plates (m, m/s, m/s²); 0 for a cylinder,
+        whose axis runs across them.
 
     Returns
     -------
@@ -108,11 +112,11 @@ def pin_contact_time(dx, dy, vx, vy, ax, ay, reach, t_start, t_end, tolerance):
         A time at most ``tolerance`` before contact, at which there is none yet (s); inf if
         the window holds no contact; ``t_start`` if it starts in contact.
     """
-    p0 = dx * dx + dy * dy - reach * reach
-    p1 = 2.0 * (dx * vx + dy * vy)
-    p2 = vx * vx + vy * vy + dx * ax + dy * ay
-    p3 = vx * ax + vy * ay
-    p4 = 0.25 * (ax * ax + ay * ay)
+    p0 = dx * dx + dy * dy + dz * dz - reach * reach
+    p1 = 2.0 * (dx * vx + dy * vy + dz * vz)
+    p2 = vx * vx + vy * vy + vz * vz + dx * ax + dy * ay + dz * az
+    p3 = vx * ax + vy * ay + vz * az
+    p4 = 0.25 * (ax * ax + ay * ay + az * az)
     if _quartic(t_start, p0, p1, p2, p3, p4) <= 0.0:
         return t_start
     # f' = p1 + 2 p2 t + 3 p3 t² + 4 p4 t³ is monotone between the roots of f'' = 2 p2 + 6 p3 t + 12 p4 t²
@@ -135,7 +139,7 @@ def pin_contact_time(dx, dy, vx, vy, ax, ay, reach, t_start, t_end, tolerance):
 
 
 @njit(cache=True)
-def next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance):
+def next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance, z=0.0, vz=0.0, az=0.0):
     """Earliest time before ``t_end`` at which the sphere comes within reach of any pin.
 
     The flight is cut into windows in which the centre moves at most one row spacing; the
@@ -146,12 +150,14 @@ def next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance):
     ----------
     x, y, vx, vy, ax, ay : float
         Centre (m), velocity (m/s) and acceleration (m/s²) in the board's plane.
-    geometry : ndarray, shape (13,)
+    geometry : ndarray, shape (16,)
         The kernel's geometry array (see :func:`galton.dem.kernel.simulate_drop`).
     t_end : float
         Horizon (s), finite.
     tolerance : float
         Accuracy of the time (s): the time returned is at most this much early, never late.
+    z, vz, az : float
+        The same across the plates; they matter only for spherical pins.
 
     Returns
     -------
@@ -162,6 +168,10 @@ def next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance):
                                                       geometry[4])
     reach = geometry[8]
     k_low_even, k_high_even, k_low_odd, k_high_odd = geometry[9], geometry[10], geometry[11], geometry[12]
+    width, left_wall_pins, right_wall_pins = geometry[5], int(geometry[14]), int(geometry[15])
+    spherical = not math.isnan(geometry[13])
+    dz = z - geometry[13] if spherical else 0.0
+    vz, az = (vz, az) if spherical else (0.0, 0.0)
     acceleration = math.sqrt(ax * ax + ay * ay)
     t = 0.0
     while t < t_end:
@@ -182,9 +192,18 @@ def next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance):
             k = k_first
             while k <= k_last:
                 hit = pin_contact_time(x - (centre_x + (k + shift) * pitch), y + row * row_spacing, vx, vy, ax, ay,
-                                       reach, t, min(t_next, best), tolerance)
+                                       reach, t, min(t_next, best), tolerance, dz, vz, az)
                 best = min(best, hit)
                 k += 1.0
+            # the half pins on the walls, where the flight comes within reach of a wall
+            parity = row & 1
+            near_left = ((left_wall_pins >> parity) & 1) == 1 and x_low - reach <= 0.0
+            near_right = ((right_wall_pins >> parity) & 1) == 1 and x_high + reach >= width
+            for wall_x in (0.0, width):
+                if (near_left and wall_x == 0.0) or (near_right and wall_x == width):
+                    hit = pin_contact_time(x - wall_x, y + row * row_spacing, vx, vy, ax, ay, reach, t,
+                                           min(t_next, best), tolerance, dz, vz, az)
+                    best = min(best, hit)
         if best < math.inf:
             return best
         t = t_next
@@ -214,7 +233,7 @@ def next_contact_time(state, geometry, acceleration, exit_y, t_end, tolerance):
     ----------
     state : sequence of 6 floats
         x, y, z (m), vx, vy, vz (m/s), with no contact at t = 0.
-    geometry : ndarray, shape (13,)
+    geometry : ndarray, shape (16,)
         The kernel's geometry array.
     acceleration : sequence of 3 floats
         Gravity in board coordinates (m/s²).
@@ -234,4 +253,4 @@ def next_contact_time(state, geometry, acceleration, exit_y, t_end, tolerance):
                 first_crossing(x - radius, vx, ax),                  # left wall
                 first_crossing(width - radius - x, -vx, -ax),        # right wall
                 first_crossing(y - exit_y, vy, ay))                  # the exit line
-    return min(t_end, next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance))
+    return min(t_end, next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance, z, vz, az))

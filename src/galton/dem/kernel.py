@@ -4,7 +4,8 @@ Arrays and scalars in, preallocated arrays out, SI units, no Python objects. Int
 velocity Verlet (kick-drift-kick); contact forces use the half-step velocity. Contacts found
 by lattice arithmetic: a sphere between rows n and n + 1 can only touch the pin of row n
 nearest to it and that of row n + 1 (two rows have opposite parity, so each parity owns one
-contact slot). Contact slots: 0, 1 pins (by row parity), 2 back plate, 3 cover plate,
+contact slot); near a wall with half pins, the row's wall pin stands in for the lattice pin
+it replaced. Contact slots: 0, 1 pins (by row parity), 2 back plate, 3 cover plate,
 4 left wall, 5 right wall; each keeps δ_max and a tangential spring while it lasts, and
 takes its material from the surface table (rows: pins, back plate, cover plate, walls).
 """
@@ -130,10 +131,12 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     ----------
     initial : ndarray, shape (9,)
         Start state (see :data:`galton.state.STATE`).
-    geometry : ndarray, shape (13,)
+    geometry : ndarray, shape (16,)
         Row spacing, pitch, row offset (fraction of p), rows, centre x, width, plate gap,
-        particle radius, contact distance a (all m but rows), and the lowest and highest
-        pin index k of even and of odd rows.
+        particle radius, contact distance a (all m but rows), the lowest and highest
+        lattice pin index k of even and of odd rows, the z of spherical pins' centres (m;
+        NaN for cylinders, the default), and which row parities have a half pin on the
+        left and on the right wall (bit 0 even rows, bit 1 odd).
     material : ndarray, shape (6,)
         Mass (kg), K1 (N/m), moment of inertia (kg m²), gravity (3, m/s²).
     surface : ndarray, shape (4, 8)
@@ -175,6 +178,8 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                                                       geometry[4])
     width, plate_gap, radius, reach = geometry[5], geometry[6], geometry[7], geometry[8]
     k_low_even, k_high_even, k_low_odd, k_high_odd = geometry[9], geometry[10], geometry[11], geometry[12]
+    spherical, pin_z = not math.isnan(geometry[13]), geometry[13]
+    left_wall_pins, right_wall_pins = int(geometry[14]), int(geometry[15])
     mass, k1, inertia = material[0], material[1], material[2]
     gravity_x, gravity_y, gravity_z = mass * material[3], mass * material[4], mass * material[5]
     inverse_spacing, inverse_pitch, reach2 = 1.0 / row_spacing, 1.0 / pitch, reach * reach
@@ -241,10 +246,22 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
             if 0 <= row < rows:
                 shift = slot * row_offset
                 k = math.floor(across - shift + 0.5)  # nearest pin of the row, as a float
-                if (k_low_odd <= k <= k_high_odd) if slot else (k_low_even <= k <= k_high_even):
-                    dx = x - (centre_x + (k + shift) * pitch)
-                    distance2 = dx * dx + dy * dy
-                    row_nearest2 = distance2
+                k_low, k_high = (k_low_odd, k_high_odd) if slot else (k_low_even, k_high_even)
+                candidate, lattice = True, True
+                if k_low <= k <= k_high:
+                    pin_x = centre_x + (k + shift) * pitch
+                elif k < k_low and (left_wall_pins >> slot) & 1:  # the half pin on the left wall
+                    pin_x, k, lattice = 0.0, k_low - 1.0, False
+                elif k > k_high and (right_wall_pins >> slot) & 1:
+                    pin_x, k, lattice = width, k_high + 1.0, False
+                else:
+                    candidate = False
+                if candidate:
+                    dx = x - pin_x
+                    dz = z - pin_z if spherical else 0.0
+                    distance2 = dx * dx + dy * dy + dz * dz
+                    if lattice:  # the row's nearest pin (a wall pin need not be: keep the row line)
+                        row_nearest2 = distance2
                     if distance2 < reach2:
                         touching = True
                         in_contact = True
@@ -255,7 +272,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                             pin_id[slot] = this_pin
                             pin_contacts += 1
                         fx, fy, fz, tx, ty, tz = _contact(
-                            slot, reach - distance, dx / distance, dy / distance, 0.0, vx, vy, vz, wx, wy, wz,
+                            slot, reach - distance, dx / distance, dy / distance, dz / distance, vx, vy, vz, wx, wy, wz,
                             max_overlap, spring, k1, surface[0], radius, inertia, dt, fx, fy, fz, tx, ty, tz)
             if not touching:
                 pin_id[slot] = -1

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..contact import (hertz_constants, hertz_contact_time, sticking_tangential_stiffness,
+from ..contact import (effective_radius, hertz_constants, hertz_contact_time, sticking_tangential_stiffness,
                        viscoelastic_damping)
 from ..errors import ConfigError
 
@@ -211,7 +211,7 @@ def sphere_mass(diameter, density):
 
 def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None, max_overlap=0.005,
                     overlap_reference_speed=1.0, steps_per_collision=20, time_step=None, sample_interval=1e-3,
-                    time_limit=30.0, integrator="hybrid", device="cpu", pin_diameter=None,
+                    time_limit=30.0, integrator="hybrid", device="cpu", pin_diameter=None, pin_shape="cylinder",
                     youngs_modulus=STEEL_MODULUS, poisson_ratio=STEEL_POISSON):
     """Resolve user-level DEM settings into :class:`DemParams`.
 
@@ -232,6 +232,8 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
         ``{name: SurfaceMaterial}`` for every name of :data:`SURFACES`.
     pin_diameter : float, optional
         Pin diameter (m): the pins' curvature, needed when the pins are Hertz-Mindlin.
+    pin_shape : str
+        ``"cylinder"`` or ``"sphere"`` (see :func:`galton.contact.effective_radius`).
 
     Raises
     ------
@@ -269,9 +271,10 @@ def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None,
             continue
         if name == "pins" and pin_diameter is None:
             raise ConfigError("board.pin_diameter", None, "needed for Hertz-Mindlin pins")
-        curvature = 0.5 * pin_diameter if name == "pins" else np.inf
-        k_hertz, mindlin = hertz_constants(0.5 * particle_diameter, curvature, youngs_modulus, poisson_ratio,
-                                           material.youngs_modulus, material.poisson_ratio)
+        radius = (effective_radius(0.5 * particle_diameter, 0.5 * pin_diameter, pin_shape) if name == "pins"
+                  else effective_radius(0.5 * particle_diameter))
+        k_hertz, mindlin = hertz_constants(radius, youngs_modulus, poisson_ratio, material.youngs_modulus,
+                                           material.poisson_ratio)
         damping = viscoelastic_damping(mass, k_hertz, material.restitution, overlap_reference_speed)
         hertz.append((float(k_hertz), float(mindlin), float(damping)))
         contact_times.append(hertz_contact_time(mass, k_hertz, overlap_reference_speed))

@@ -43,13 +43,16 @@ def kernel_arguments(board, params, gravity=None):
     Returns
     -------
     (ndarray, ndarray, ndarray, float)
-        geometry (13,), material (6,), the surface table (4, 4) (see
+        geometry (16,), material (6,), the surface table (4, 8) (see
         :meth:`DemParams.surface_table`) and the exit height y (m).
     """
     radius = 0.5 * board.particle_diameter
     k_even, k_odd = board.row_pin_range(0), board.row_pin_range(1)
     geometry = np.array([board.row_spacing, board.pin_pitch, board.row_offset, board.rows, board.centre_x,
-                         board.width, board.plate_gap, radius, board.contact_distance, *k_even, *k_odd], dtype=float)
+                         board.width, board.plate_gap, radius, board.contact_distance, *k_even, *k_odd,
+                         board.pin_z if board.pin_shape == "sphere" else np.nan,
+                         *(sum(board.wall_pin_sides(parity)[side] << parity for parity in (0, 1)) for side in (0, 1))],
+                        dtype=float)
     g = board.gravity() if gravity is None else np.asarray(gravity, dtype=float)
     inertia = 0.4 * params.mass * radius**2
     material = np.array([params.mass, params.stiffness, inertia, *g], dtype=float)
