@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 import galton
+from galton.config import parse_overrides
 from galton.dem.runner import initial_states, simulate
 
 
@@ -43,11 +44,7 @@ def measure(config, drops, seed):
 
 def parse_variant(words):
     name, *pairs = words
-    overrides = {}
-    for pair in pairs:
-        key, value = pair.split("=", 1)
-        overrides[key] = value
-    return name, overrides
+    return name, parse_overrides(pairs)
 
 
 def main():
@@ -61,7 +58,7 @@ def main():
     variants = [("preset", {})] + [parse_variant(words) for words in args.variant]
     results = []
     for name, overrides in variants:
-        config = galton.load_config(args.preset, {k: _typed(v) for k, v in overrides.items()})
+        config = galton.load_config(args.preset, overrides)
         values, wall = measure(config, args.drops, args.seed)
         results.append((name, values, wall))
     base = results[0][1]
@@ -78,17 +75,6 @@ def main():
             cells.append(f"{fmt.format(value * scale)} ± {fmt.format(1.96 * error * scale)} ({zscore:+.1f})")
         print(f"{name:24s} {cells[0]:>20s} {cells[1]:>22s} {cells[2]:>22s} {cells[3]:>18s} {values['exited']:7d} "
               f"{wall:8.1f}")
-
-
-def _typed(value):
-    """A --set value as the config reads it: numbers stay numbers, the rest strings."""
-    try:
-        return int(value)
-    except ValueError:
-        try:
-            return float(value)
-        except ValueError:
-            return value
 
 
 if __name__ == "__main__":

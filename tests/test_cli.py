@@ -277,6 +277,14 @@ def test_analysis_options_that_would_give_wrong_numbers_are_refused(tmp_path, ca
     assert status == 2 and err.startswith(f"galton: error: {key}") and len(err.strip().splitlines()) == 1
 
 
+def test_a_histogram_finer_than_any_run_can_fill_is_refused_before_the_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    status = main(["run", "--drops", "4", "--bin-width", "1 nm", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and "bins over the board's width; at most 100000" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("offset", ["1 m", "nan m", "inf m"])
 def test_a_release_off_the_board_is_refused(offset):
     from galton.errors import ConfigError

@@ -10,6 +10,7 @@ def test_triangular_rows_alternate_by_half_a_pitch(reference):
     pins = b.pin_positions()
     for row in range(4):
         x = pins[pins[:, 0] == row, 1]
+        x = x[(x > 0) & (x < b.width)]  # the lattice, without the half pins on the walls
         frac = np.mod((x - b.centre_x) / b.pin_pitch, 1.0)
         expected = 0.5 * (row % 2)
         assert np.allclose(np.minimum(abs(frac - expected), 1 - abs(frac - expected)), 0, atol=1e-9)

@@ -11,9 +11,20 @@ restitution β against ψ = u/v_n over the whole curve, on a pin and on the back
 
 The board is the same in both codes:
 
-- pins are cylinders in both: in LIGGGHTS a mesh wall (ASCII VTK, double precision) of one prism of
-  ``--facets`` faces per pin, its faces tangent to the pin (at 32 faces a vertex stands
-  0.5 % of the pin radius, 4 µm, outside it), from the back plate to the cover plate;
+- ``--pins spheres`` (the default): LIGGGHTS builds obstacles from particles, so the pins
+  are spheres of the pin's diameter in both codes (galton's ``board.pin_shape = "sphere"``),
+  centred in the plane the ball rides in (mid-gap at 90°, z = R on a tilted board), frozen
+  in LIGGGHTS (never integrated, 10⁶ times the ball's density, so that a contact's reduced
+  mass is the ball's). This is the exact cross-check.
+- ``--pins cylinders``: galton's cylinders against a LIGGGHTS mesh wall (ASCII VTK, double
+  precision, shared nodes) of one prism of ``--facets`` faces per pin, tangent to the pin.
+  LIGGGHTS 3.8 does not represent them faithfully (measured, see the README): with its
+  faces distinct a ball touches a face and the next face's edge at once beyond an overlap
+  of r² tan²(π/N)/2R, which stiffens the contact (e 0.864-0.872 instead of 0.900 at
+  0.3-1 m/s); with a pin's faces made one surface (``curvature`` above their angle,
+  ``curvature_tolerant yes``, what this mode writes) contacts near a face's edge are
+  dropped and a few balls pass through a pin; and it visits every triangle at every step,
+  1.2 ms per step for the board's 320 000 triangles.
 - plates and side walls are primitive granular walls; each surface has its own material
   (atom types 2-5), the ball is type 1, and ball-ball contacts are excluded.
 
@@ -30,8 +41,9 @@ The laws are matched as closely as LIGGGHTS allows:
   dashpot's contact time: the same spring-slider with the same sticking-regime β₀.
 - ``--law hertz-mindlin``: LIGGGHTS' ``hertz`` with ``tangential history`` is the same
   elastic law as galton's (K = 4/3 E* sqrt(R*), Mindlin's k_t = 8 G* sqrt(R* δ)), with
-  ``limitForce on`` (never attractive, as galton). LIGGGHTS takes R* = R for a wall, where
-  galton's crossed cylinder has R* = sqrt(R R_x): the pins' LIGGGHTS material (E, ν) is
+  ``limitForce on`` (never attractive, as galton). With spherical pins both take
+  R* = R r/(R + r); a mesh wall has R* = R where galton's crossed cylinder has
+  R* = sqrt(R R_x), so with ``--pins cylinders`` the pins' LIGGGHTS material (E, ν) is
   chosen so that its K and C equal galton's. The damping differs by design: LIGGGHTS'
   (Tsuji's, ∝ δ^{1/4}) keeps e the same at every speed, galton's viscoelastic one (∝ δ^{1/2})
   gives e(v) with e at the reference speed; ``--elastic`` sets e = 1 everywhere, where the
@@ -51,6 +63,7 @@ from pathlib import Path
 import numpy as np
 
 import galton
+from galton.config import parse_overrides
 from galton.analysis.dispersion import variance_diffusion
 from galton.analysis.velocities import mean_with_interval
 from galton.dem.params import SURFACES
@@ -93,7 +106,7 @@ def _pair_table(per_surface, fill=0.0):
 
 
 def pin_material(board, params):
-    """(E, ν) of the pins for LIGGGHTS' hertz, matched to galton's K and C (see the docstring)."""
+    """(E, ν) of mesh-wall pins for LIGGGHTS' hertz, matched to galton's cylinder K and C."""
     k_hertz, mindlin, _ = params.hertz[SURFACES.index("pins")]
     root = np.sqrt(0.5 * board.particle_diameter)
     modulus, shear = k_hertz / (4 / 3 * root), mindlin / (8 * root)  # the E* and G* LIGGGHTS must see
@@ -398,9 +411,7 @@ def main():
         overrides["board.pin_shape"] = "sphere"
     if args.elastic:
         overrides.update({f"{name}.restitution": 1.0 for name in SURFACES})
-    for pair in args.set:
-        key, value = pair.split("=", 1)
-        overrides[key] = int(value) if value.isdigit() else value
+    overrides.update(parse_overrides(args.set))
     for preset in args.preset or ["njit-90", "njit-70"]:
         config = galton.load_config(preset, overrides)
         if args.pins == "spheres":  # in the plane the ball rides in: on the back plate if tilted

@@ -1,6 +1,6 @@
 """galton: particles falling through a lattice of pins, by DEM and by a nonlinear map."""
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 # Imported on first use, so that `import galton` (and the command's start-up, which a Ctrl-C
 # may interrupt) loads no NumPy, Numba or pint until they are needed.

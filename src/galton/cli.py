@@ -112,8 +112,11 @@ def cmd_run(args):
     analysis = _analysis_options(args)
     if args.batch_size < 1:
         raise ConfigError("--batch-size", args.batch_size, "must be positive")
+    from .analysis.summary import check_bin_width
     from .dem.runner import check_ensemble_memory
 
+    # a DEM drop exits between the walls: refused before the run, not after it
+    check_bin_width(analysis["bin_width"], config.board.width - config.board.particle_diameter, "the board's width")
     check_ensemble_memory(config.dem_drops)
     _check_device_here(args, config.dem.device, "dem.device")
     with _cluster(args) as client, locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
@@ -608,19 +611,10 @@ def cmd_calibrate_map(args):
 
 
 def _settings(pairs):
-    """``--set KEY=VALUE`` pairs as overrides; VALUE is read as TOML (a number, or a string)."""
-    import tomllib
+    """``--set KEY=VALUE`` pairs as overrides (see :func:`galton.config.parse_overrides`)."""
+    from .config import parse_overrides
 
-    overrides = {}
-    for text in pairs or []:
-        key, sep, value = text.partition("=")
-        if not sep or "." not in key:
-            raise ConfigError("--set", text, "write SECTION.KEY=VALUE, e.g. board.rows=20")
-        try:
-            overrides[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            overrides[key.strip()] = value.strip()
-    return overrides
+    return parse_overrides(pairs)
 
 
 def _cluster(args):

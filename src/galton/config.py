@@ -134,6 +134,27 @@ def load_config(source=None, overrides=None):
     return build_config(settings, name)
 
 
+def parse_overrides(pairs):
+    """``KEY=VALUE`` strings (``--set``) as ``{"section.key": value}``; VALUE is read as TOML
+    (a number, true/false, or a quoted string), else taken as a plain string ("5 rad/s").
+
+    Raises
+    ------
+    ConfigError
+        For a pair without ``=`` or without a section.
+    """
+    overrides = {}
+    for text in pairs or []:
+        key, sep, value = text.partition("=")
+        if not sep or "." not in key:
+            raise ConfigError("--set", text, "write SECTION.KEY=VALUE, e.g. board.rows=20")
+        try:
+            overrides[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            overrides[key.strip()] = value.strip()
+    return overrides
+
+
 def _merge(base, user):
     merged = copy.deepcopy(base)
     for section, values in user.items():

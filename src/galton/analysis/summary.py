@@ -53,13 +53,19 @@ def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", reside
     raise ValueError(f"not a galton ensemble (attribute model = {model!r})")
 
 
+def check_bin_width(bin_width, span, what):
+    """Refuse a histogram bin width (m) that cuts ``span`` (m) into more than
+    :data:`MAX_BINS` bins; ``what`` names the span in the message."""
+    if bin_width is not None and span / bin_width > MAX_BINS:
+        raise ConfigError("--bin-width", f"{bin_width:g} m", f"{span / bin_width:.3g} bins over {what}; "
+                          f"at most {MAX_BINS}")
+
+
 def _distribution_summary(displacement, bin_width, ds):
     # Exits cluster around the last row's pins: by default one bin per pin, centred on it,
     # like the slots under a real Galton board.
     pitch = float(ds.attrs["pin_pitch_m"])
-    if bin_width is not None and np.ptp(displacement) / bin_width > MAX_BINS:
-        raise ConfigError("--bin-width", f"{bin_width:g} m", f"{np.ptp(displacement) / bin_width:.3g} bins over the "
-                          f"exits' range; at most {MAX_BINS}")
+    check_bin_width(bin_width, np.ptp(displacement), "the exits' range")
     last_row_shift = ((int(ds.attrs["rows"]) - 1) % 2) * float(ds.attrs["row_offset"]) * pitch
     dist = exit_distribution(displacement, pitch if bin_width is None else bin_width, last_row_shift - 0.5 * pitch)
     return dist, {
