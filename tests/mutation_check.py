@@ -34,6 +34,13 @@ MUTANTS = {
                    "free-flight skip bound x3"),
     "spring-rescale": ("contact.py", "            scale = length / projected", "            scale = 1.0",
                        "tangential spring rescale removed"),
+    "hertz-damping": ("contact.py", "force = k_hertz * root * (overlap + 1.5 * damping * overlap_rate)",
+                      "force = k_hertz * root * (overlap + damping * overlap_rate)",
+                      "viscoelastic damping without its 3/2"),
+    "wall-pins": ("dem/kernel.py", "elif k < k_low and (left_wall_pins >> slot) & 1:",
+                  "elif k < k_low and (left_wall_pins >> slot) & 2:", "the left wall's half pins ignored"),
+    "sphere-normal": ("dem/kernel.py", "dx / distance, dy / distance, dz / distance,",
+                      "dx / distance, dy / distance, 0.0,", "spherical pins' normal kept in the plane"),
 }
 
 #: The tests each mutant is run against (the physics layers).
