@@ -35,6 +35,17 @@ def test_vertical_board_has_all_gravity_in_plane(reference):
     assert g == pytest.approx([0, -9.80665, 0], abs=1e-12)
 
 
+def _against_the_left_wall(board):
+    """A ball at rest against the left wall, just above the outermost odd-row lattice pin of
+    ``board`` (where a pocket holds it if there is one)."""
+    radius = 0.5 * board.particle_diameter
+    pin_x = board.centre_x + (board.row_pin_range(1)[0] + board.row_offset) * board.pin_pitch
+    above = np.sqrt(max(board.contact_distance**2 - (pin_x - radius) ** 2, 0.0))
+    state = np.zeros(9)
+    state[:3] = radius + 1e-6, -board.row_spacing + above + 2e-4, radius + 1e-6
+    return state
+
+
 def test_wall_pockets_are_found_and_a_width_that_avoids_them_is_one():
     from galton.dem.runner import simulate
     from galton.geometry import pocket_free_width, wall_pockets
@@ -52,12 +63,7 @@ def test_wall_pockets_are_found_and_a_width_that_avoids_them_is_one():
         config = galton.load_config("njit-70", {"board.width": f"{width!r} m", "board.rows": 6,
                                                 "board.wall_pins": False})
         board = config.board
-        radius = 0.5 * board.particle_diameter
-        pin_x = board.centre_x + (board.row_pin_range(1)[0] + board.row_offset) * board.pin_pitch
-        above = np.sqrt(max(board.contact_distance**2 - (pin_x - radius) ** 2, 0.0))
-        state = np.zeros(9)
-        state[:3] = radius + 1e-6, -board.row_spacing + above + 2e-4, radius + 1e-6
-        run = simulate(board, config.dem, state, time_limit=3.0, histories=False)
+        run = simulate(board, config.dem, _against_the_left_wall(board), time_limit=3.0, histories=False)
         return bool(wall_pockets(board)), not run["exited"][0]
 
     # the 3 cm board of the issue: reported, and the ball does stay there
@@ -84,10 +90,5 @@ def test_half_pins_on_the_walls_remove_the_pockets_and_free_the_ball():
     on_walls = pins[(pins[:, 1] == 0.0) | (pins[:, 1] == board.width)]
     assert len(on_walls) == 2 * 3 and set(on_walls[:, 0]) == {1, 3, 5}
     # the ball that rests in the plain board's pocket leaves the walled board
-    radius = 0.5 * plain.particle_diameter
-    pin_x = plain.centre_x + (plain.row_pin_range(1)[0] + plain.row_offset) * plain.pin_pitch
-    above = np.sqrt(max(plain.contact_distance**2 - (pin_x - radius) ** 2, 0.0))
-    state = np.zeros(9)
-    state[:3] = radius + 1e-6, -plain.row_spacing + above + 2e-4, radius + 1e-6
-    run = simulate(board, walled.dem, state, time_limit=3.0, histories=False)
+    run = simulate(board, walled.dem, _against_the_left_wall(plain), time_limit=3.0, histories=False)
     assert run["exited"][0] and run["pin_contacts"][0] >= 1

@@ -239,7 +239,7 @@ def build_config(settings, name=""):
         angle=get("board", "angle"),
         lattice=get("board", "lattice", "triangular"),
         pin_shape=get("board", "pin_shape", "cylinder"),
-        pin_z=_value(settings, "board", "pin_z", positive=False),
+        pin_z=get("board", "pin_z", positive=False),
         wall_pins=get("board", "wall_pins", False),
     )
     offset = get("release", "offset", 0.0, positive=False)

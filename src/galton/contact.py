@@ -307,9 +307,7 @@ def hertz_contact_time(mass, k_hertz, speed):
 
     i.e. 3.2181 (m²/(K² v))^{1/5}, the familiar 2.87 (m²/(R* E*² v))^{1/5}.
     """
-    from math import gamma
-
-    integral = 0.4 * gamma(0.4) * gamma(0.5) / gamma(0.9)
+    integral = 0.4 * math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)
     return 2.0 * 1.25**0.4 * integral * (mass**2 / (k_hertz**2 * speed)) ** 0.2
 
 

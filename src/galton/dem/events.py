@@ -199,8 +199,8 @@ def next_pin_contact_time(x, y, vx, vy, ax, ay, geometry, t_end, tolerance, z=0.
             parity = row & 1
             near_left = ((left_wall_pins >> parity) & 1) == 1 and x_low - reach <= 0.0
             near_right = ((right_wall_pins >> parity) & 1) == 1 and x_high + reach >= width
-            for wall_x in (0.0, width):
-                if (near_left and wall_x == 0.0) or (near_right and wall_x == width):
+            for wall_x, near in ((0.0, near_left), (width, near_right)):
+                if near:
                     hit = pin_contact_time(x - wall_x, y + row * row_spacing, vx, vy, ax, ay, reach, t,
                                            min(t_next, best), tolerance, dz, vz, az)
                     best = min(best, hit)

@@ -50,14 +50,19 @@ def kernel_arguments(board, params, gravity=None):
     k_even, k_odd = board.row_pin_range(0), board.row_pin_range(1)
     geometry = np.array([board.row_spacing, board.pin_pitch, board.row_offset, board.rows, board.centre_x,
                          board.width, board.plate_gap, radius, board.contact_distance, *k_even, *k_odd,
-                         board.pin_z if board.pin_shape == "sphere" else np.nan,
-                         *(sum(board.wall_pin_sides(parity)[side] << parity for parity in (0, 1)) for side in (0, 1))],
+                         board.pin_z if board.pin_shape == "sphere" else np.nan, *_wall_pin_bits(board)],
                         dtype=float)
     g = board.gravity() if gravity is None else np.asarray(gravity, dtype=float)
     inertia = 0.4 * params.mass * radius**2
     material = np.array([params.mass, params.stiffness, inertia, *g], dtype=float)
     exit_y = -board.height - board.contact_distance
     return geometry, material, params.surface_table(), exit_y
+
+
+def _wall_pin_bits(board):
+    """(left, right): which row parities have a half pin on that wall, bit 0 even rows, bit 1 odd."""
+    sides = [board.wall_pin_sides(parity) for parity in (0, 1)]
+    return tuple(sum(int(sides[parity][side]) << parity for parity in (0, 1)) for side in (0, 1))
 
 
 def initial_states(board, release, seed, first_drop, count):
@@ -82,11 +87,9 @@ def initial_states(board, release, seed, first_drop, count):
         clearance = board.plate_gap - 2.0 * radius
         states[:, 2] = radius + clearance * uniform_draws(seed, first_drop, count, Z_COUNTER, np.empty(count))
     if release.spin > 0.0:
-        cos_polar, azimuth, fraction = (2.0 * uniform_draws(seed, first_drop, count, SPIN_COUNTERS[0],
-                                                             np.empty(count)) - 1.0,
-                                        2.0 * np.pi * uniform_draws(seed, first_drop, count, SPIN_COUNTERS[1],
-                                                                    np.empty(count)),
-                                        uniform_draws(seed, first_drop, count, SPIN_COUNTERS[2], np.empty(count)))
+        polar, turn, fraction = (uniform_draws(seed, first_drop, count, counter, np.empty(count))
+                                 for counter in SPIN_COUNTERS)
+        cos_polar, azimuth = 2.0 * polar - 1.0, 2.0 * np.pi * turn
         sin_polar = np.sqrt(1.0 - cos_polar**2)
         speed = release.spin * fraction
         states[:, 6] = speed * sin_polar * np.cos(azimuth)
