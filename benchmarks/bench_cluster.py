@@ -19,7 +19,8 @@ import numpy as np
 import galton
 from galton.cluster import dask_client
 from galton.dem.runner import run_dem
-from galton.map_model import MapParams, run_map
+from galton.map.model import MapParams
+from galton.map.runner import run_map
 
 
 def main():

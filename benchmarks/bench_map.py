@@ -12,7 +12,7 @@ import numba
 import numpy as np
 
 import galton
-from galton.map_model import iterate_map
+from galton.map.model import iterate_map
 
 
 def best_of(repeat, func):

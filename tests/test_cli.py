@@ -11,7 +11,7 @@ from galton.cli import main
 
 def galton(*args):
     """Run the real command in a subprocess; return (exit status, stdout, stderr)."""
-    done = subprocess.run([sys.executable, "-m", "galton.cli", *args], capture_output=True, text=True, timeout=600)
+    done = subprocess.run([sys.executable, "-m", "galton", *args], capture_output=True, text=True, timeout=600)
     return done.returncode, done.stdout, done.stderr
 
 
@@ -378,7 +378,7 @@ def test_two_runs_into_one_folder_at_once_one_is_refused_the_other_intact(tmp_pa
     config = tmp_path / "small.toml"
     config.write_text('[board]\nrows = 20\nwidth = "10 cm"\n')
     out = tmp_path / "shared"
-    command = [sys.executable, "-m", "galton.cli", "run", str(config), "--drops", "40", "--batch-size", "5",
+    command = [sys.executable, "-m", "galton", "run", str(config), "--drops", "40", "--batch-size", "5",
                "--no-progress", "--out", str(out)]
     runs = [subprocess.Popen([*command, "--seed", str(seed)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True) for seed in (3, 5)]

@@ -13,7 +13,8 @@ import galton
 from galton.cli import main
 from galton.cluster import dask_client
 from galton.dem.runner import RunInterrupted, run_dem
-from galton.map_model import MapParams, run_map
+from galton.map.model import MapParams
+from galton.map.runner import run_map
 from galton.studies.sweep import c_sweep
 
 pytest.importorskip("distributed")

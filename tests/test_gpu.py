@@ -25,7 +25,8 @@ import json, sys
 import numpy as np
 import galton
 from galton.dem.runner import initial_states, simulate
-from galton.map_model import MapParams, run_map
+from galton.map.model import MapParams
+from galton.map.runner import run_map
 
 config = galton.load_config("njit-90", {"board.rows": 6, "board.width": "4 cm"})
 start = initial_states(config.board, config.release, 3, 0, 6)
@@ -111,7 +112,7 @@ def test_gpu_kernels_compile_to_ptx(monkeypatch):
 
     monkeypatch.setattr(dispatcher, "get_current_device", lambda: types.SimpleNamespace(compute_capability=(8, 0)))
     from galton.dem import gpu
-    from galton import map_gpu
+    from galton.map import gpu as map_gpu
 
     dem = (float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], float64, int64, int64, float64, boolean,
            float32[:, :, ::1], float64[:, ::1], int64[::1], int64[::1], int64[::1], int64[::1], boolean[::1])

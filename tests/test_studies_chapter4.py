@@ -99,7 +99,8 @@ def test_matching_windows_finds_each_run_of_matches():
 
 
 def test_map_calibration_recovers_a_planted_c_within_its_interval():
-    from galton.map_model import MapParams, run_map
+    from galton.map.model import MapParams
+    from galton.map.runner import run_map
 
     config = load_config("njit-90", SMALL)
     planted = 0.3 * 0.0254

@@ -4,8 +4,8 @@ __version__ = "0.4.0"
 
 # Imported on first use, so that `import galton` (and the command's start-up, which a Ctrl-C
 # may interrupt) loads no NumPy, Numba or pint until they are needed.
-_PUBLIC = {"Board": ".geometry", "MapParams": ".map_model", "load_config": ".config", "run_dem": ".dem.runner",
-           "run_map": ".map_model"}
+_PUBLIC = {"Board": ".geometry", "MapParams": ".map.model", "load_config": ".config", "run_dem": ".dem.runner",
+           "run_map": ".map.runner"}
 
 __all__ = [*_PUBLIC, "__version__"]
 

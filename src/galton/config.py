@@ -15,16 +15,15 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from .dem.params import CONTACT_LAWS, DEVICES, INTEGRATORS, SURFACES, DemParams, make_dem_params, make_surface
+from .choices import DEFAULT_PRESET, DEVICES, INTEGRATORS, PRESETS
+from .dem.params import CONTACT_LAWS, SURFACES, DemParams, make_dem_params, make_surface
 from .errors import ConfigError
 from .geometry import LATTICES, PIN_SHAPES, Board
-from .map_model import MapParams, check_kick
+from .map.model import MapParams, check_kick
 from .release import RELEASE_Z, Release
 from .rng import MAX_SEED
 from .units import to_si
 
-PRESETS = ("njit-90", "njit-70", "njit-90-reference", "njit-70-reference", "njit-70-oshman")
-DEFAULT_PRESET = "njit-90"
 
 #: section -> key -> kind. Kinds are unit kinds of :mod:`galton.units`, or int/float/bool/choice.
 SCHEMA = {

@@ -52,7 +52,7 @@ def replay(original, out, progress=False):
     else:
         import dataclasses
 
-        from .map_model import run_map
+        from .map.runner import run_map
 
         params = dataclasses.replace(config.map, drops=drops, seed=seed)
         replayed = run_map(config.board, config.release, params, trajectories="trajectory" in original)

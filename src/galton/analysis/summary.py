@@ -9,7 +9,7 @@ facts come from the dataset's attributes (``height_m``, ``in_plane_gravity_m_s2`
 import numpy as np
 
 from ..errors import ConfigError
-from ..map_model import REGIMES, diffusive_bound
+from ..map.model import REGIMES, diffusive_bound
 from .diffusion import msd_diffusion, vacf_diffusion
 from .dispersion import dispersion_per_height, radial_dispersion, variance_diffusion
 from .distribution import exit_distribution

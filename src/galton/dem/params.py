@@ -6,6 +6,7 @@ import numpy as np
 
 from ..contact import (effective_radius, hertz_constants, hertz_contact_time, sticking_tangential_stiffness,
                        viscoelastic_damping)
+from ..choices import DEVICES, INTEGRATORS
 from ..errors import ConfigError
 
 #: Fewest time steps per collision time accepted; 20 is the default.
@@ -15,14 +16,6 @@ MAX_STEPS_PER_DROP = 1e10
 #: Fewest time steps the unloading phase of a collision may take (it lasts e (π/2) sqrt(m/K1)).
 MIN_UNLOADING_STEPS = 2
 
-
-#: Integrators of the DEM kernel: a fixed time step throughout, or the hybrid that jumps each
-#: free flight to its next contact, found exactly, and steps only through contacts.
-INTEGRATORS = ("fixed", "hybrid")
-
-#: Where the kernel runs: the CPU cores (Numba, parallel over drops) or an NVIDIA GPU
-#: (numba-cuda, one thread per drop).
-DEVICES = ("cpu", "gpu")
 
 #: The surfaces a sphere can touch, each with its own material; the kernel's surface table
 #: has one row per surface, in this order.

@@ -11,7 +11,8 @@ from scipy import stats
 from ..config import load_config
 from ..errors import ConfigError
 from ..io import claim_study_folder, write_text_atomic
-from ..map_model import MapParams, run_map
+from ..map.model import MapParams
+from ..map.runner import run_map
 
 #: Bootstrap resamples for each height's intervals.
 BOOTSTRAP = 1000

@@ -4,7 +4,8 @@ import numpy as np
 import xarray as xr
 
 from ..analysis.dispersion import radial_dispersion
-from ..map_model import REGIMES, MapParams, diffusive_bound, run_map
+from ..map.model import REGIMES, MapParams, diffusive_bound
+from ..map.runner import run_map
 
 
 def c_sweep(board, release, c_values, drops, seed=0, client=None, device="cpu"):
@@ -19,7 +20,7 @@ def c_sweep(board, release, c_values, drops, seed=0, client=None, device="cpu"):
     client : distributed.Client, optional
         Run the c values as tasks on this Dask cluster (see :mod:`galton.cluster`).
     device : str
-        "cpu" or "gpu" (:mod:`galton.map_gpu`).
+        "cpu" or "gpu" (:mod:`galton.map.gpu`).
 
     Returns
     -------

@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 from scipy import stats
 
 from galton import MapParams, run_map
-from galton.map_model import (BOUNDED, DIFFUSIVE, DRIFTING, classify, diffusive_bound, iterate_map, kick,
+from galton.map.model import (BOUNDED, DIFFUSIVE, DRIFTING, classify, diffusive_bound, iterate_map, kick,
                               triangular_map)
 
 A, P = 0.00238125, 0.0079375

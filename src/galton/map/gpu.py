@@ -1,8 +1,8 @@
 """The map model on an NVIDIA GPU (numba-cuda): one thread per drop.
 
 Each thread draws its release from the drop's own counter-based stream, steps it row by
-row with :func:`galton.map_model._map_step` and classifies its last rows with
-:func:`galton.map_model.classify_tail`: the ``@njit`` functions of the CPU kernel, which
+row with :func:`galton.map.model._map_step` and classifies its last rows with
+:func:`galton.map.model.classify_tail`: the ``@njit`` functions of the CPU kernel, which
 numba-cuda compiles as device functions. Results equal the CPU kernel's to rounding (the
 GPU may fuse multiply-adds). Under Numba's CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``) the
 launcher runs on the CPU, which is how the tests check it without a GPU.
@@ -11,8 +11,8 @@ launcher runs on the CPU, which is how the tests check it without a GPU.
 import numpy as np
 from numba import cuda, float64
 
-from .map_model import CLASSIFY_WINDOW, _map_step, classify_tail
-from .rng import uniform
+from ..rng import uniform
+from .model import CLASSIFY_WINDOW, _map_step, classify_tail
 
 THREADS_PER_BLOCK = 128
 
@@ -40,7 +40,7 @@ def _run_map_gpu(seed, first_drop, offset, rows, a, c, pitch, row_offset, releas
 
 def run_map_kernel_gpu(seed, first_drop, offset, rows, a, c, pitch, row_offset, release_x, exit_x, regime,
                        trajectories):
-    """:func:`galton.map_model.run_map_kernel` on the GPU: same arguments, same outputs
+    """:func:`galton.map.model.run_map_kernel` on the GPU: same arguments, same outputs
     (filled in place, through copies to the device and back)."""
     outputs = [cuda.to_device(np.ascontiguousarray(array)) for array in (release_x, exit_x, regime, trajectories)]
     blocks = (len(exit_x) + THREADS_PER_BLOCK - 1) // THREADS_PER_BLOCK

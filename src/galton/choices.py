@@ -1,0 +1,14 @@
+"""Names the config and the command accept, free of imports: ``galton --help`` lists them
+without loading NumPy, Numba or pint."""
+
+#: The built-in boards (``presets/NAME.toml``); the first is the default.
+PRESETS = ("njit-90", "njit-70", "njit-90-reference", "njit-70-reference", "njit-70-oshman")
+DEFAULT_PRESET = PRESETS[0]
+
+#: Integrators of the DEM kernel: a fixed time step throughout, or the hybrid that jumps each
+#: free flight to its next contact, found exactly, and steps only through contacts.
+INTEGRATORS = ("fixed", "hybrid")
+
+#: Where a kernel runs: the CPU cores (Numba, parallel over drops) or an NVIDIA GPU
+#: (numba-cuda, one thread per drop).
+DEVICES = ("cpu", "gpu")

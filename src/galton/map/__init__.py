@@ -1,0 +1,2 @@
+"""The nonlinear map model: the map and its kernel (model.py), its GPU kernel (gpu.py) and the
+runner that chooses between them (runner.py)."""
