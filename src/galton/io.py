@@ -31,6 +31,7 @@ def save_ensemble(ds, path):
     """Write an ensemble dataset to a Zarr store at ``path``, replacing it whole or not at all."""
     with atomic_output(path) as temporary:
         ds.to_zarr(str(temporary), mode="w", consolidated=False)
+        consolidate_store(temporary)
 
 
 #: The libraries whose versions can change a run's numbers, recorded with every ensemble.
@@ -67,23 +68,57 @@ def load_ensemble(path):
     library in use gives to chunks that were never written.
     """
     path = Path(path)
-    ds = xr.open_dataset(path) if path.suffix == ".nc" else \
-        xr.open_zarr(str(path), consolidated=False, chunks=_history_read_chunks(path))
+    if path.suffix == ".nc":
+        ds = xr.open_dataset(path)
+    else:
+        import zarr
+
+        group = zarr.open_group(str(path), mode="r")
+        ds = xr.open_zarr(str(path), consolidated=is_consolidated(path), chunks=_history_read_chunks(group))
+        # Small, and read by every analysis: once, now, each in one call (not a task per chunk).
+        ds = ds.assign({name: variable.copy(data=group[name][...]) for name, variable in ds.data_vars.items()
+                        if variable.dims == ("drop_id",)})
     if ds.attrs.get("model") == "dem" and "n_samples" in ds and "sample" in ds.dims:
-        recorded = xr.DataArray(np.arange(ds.sizes["sample"]), dims="sample") < ds.n_samples
+        import dask.array as da
+
+        # lazy, like the histories it masks: a NumPy mask would be copied into every variable's graph
+        sample = xr.DataArray(da.arange(ds.sizes["sample"], chunks=-1), dims="sample")
+        recorded = sample < ds.n_samples
         ds = ds.assign({name: ds[name].where(recorded) for name in HISTORY if name in ds})
     return ds
 
 
-def _history_read_chunks(path):
+def consolidate_store(path):
+    """Gather a finished Zarr store's metadata into its root (one file to read on opening;
+    xarray warns of a store without). Zarr's note that format 3 does not yet specify this
+    is not the user's concern: Zarr and xarray read it."""
+    import warnings
+
+    import zarr
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Consolidated metadata")
+        zarr.consolidate_metadata(str(path))
+
+
+def is_consolidated(path):
+    """Whether a Zarr store keeps its metadata in one place (written when a run finishes);
+    stores without are opened without asking for it, which would only warn."""
+    path = Path(path)
+    try:
+        root = json.loads((path / "zarr.json").read_text())
+    except (OSError, ValueError):
+        return (path / ".zmetadata").exists()
+    return root.get("consolidated_metadata") is not None
+
+
+def _history_read_chunks(group):
     """Dask chunks for reading a DEM store: one batch's whole histories per chunk. A task
     per stored chunk (a batch's drops x 1000 samples) costs more than the read (1500
     histories: 2.8 s against 1.4 s here), and larger blocks make reading one drop (an
     export, a figure) decompress many others. {} (the store's own chunks) for anything else."""
-    import zarr
-
     try:
-        history = zarr.open_group(str(path), mode="r")["x"]
+        history = group["x"]
     except Exception:  # no histories, or a damaged store: opened as it is, and judged by the caller
         return {}
     return {"drop_id": history.chunks[0], "sample": -1}
@@ -300,7 +335,8 @@ def folder_kind(folder):
         return marker.read_text().strip() or None
     if (folder / "ensemble.zarr").exists():
         try:
-            return str(xr.open_zarr(str(folder / "ensemble.zarr"), consolidated=False).attrs.get("model"))
+            store = folder / "ensemble.zarr"
+            return str(xr.open_zarr(str(store), consolidated=is_consolidated(store)).attrs.get("model"))
         except Exception:  # a damaged store still says what the folder was for
             return "dem"
     for name, kind in (("sweep.nc", "sweep"), ("points.json", "sensitivity"), ("plan.json", "calibration")):
@@ -392,7 +428,7 @@ def write_pins_csv(board, path):
 def write_trajectory_csv(ds, drop, path):
     """One drop's path (by position in the ensemble). DEM: the sampled history, t (s),
     position (m), velocity (m/s), ω (rad/s); map: x (m, from the centre line) after each row."""
-    one = ds.isel(drop_id=drop)
+    one = ds.isel(drop_id=drop).load()  # one read of the drop's batch, not one per variable
     if ds.attrs.get("model") == "map":
         table, header, formats = np.column_stack([one.row.values, one.trajectory.values]), "row,x_m", ["%d", "%.9e"]
     else:

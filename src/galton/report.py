@@ -16,7 +16,7 @@ VTK_TRAJECTORIES = 10
 
 
 def analyze_run(ds, out, board, fit_window=None, vacf_cutoff=None, convention="standard", residence_time=None,
-                bin_width=None, extra=None):
+                bin_width=None, extra=None, lags=None):
     """Analyse an ensemble, merge the numbers into ``out/summary.json``, write the figures.
 
     Parameters
@@ -31,6 +31,8 @@ def analyze_run(ds, out, board, fit_window=None, vacf_cutoff=None, convention="s
         Passed to :func:`galton.analysis.analyze`.
     extra : dict, optional
         More summary entries (wall time, step counts).
+    lags : HistoryLags, optional
+        The histories' lag functions gathered during the run (see :func:`galton.analysis.analyze`).
 
     Returns
     -------
@@ -39,7 +41,7 @@ def analyze_run(ds, out, board, fit_window=None, vacf_cutoff=None, convention="s
     """
     out = Path(out)
     numbers, curves = analyze(ds, fit_window=fit_window, vacf_cutoff=vacf_cutoff, convention=convention,
-                              residence_time=residence_time, bin_width=bin_width)
+                              residence_time=residence_time, bin_width=bin_width, lags=lags)
     # Rewritten whole: the run's own record, from the ensemble, then this analysis; nothing
     # left over from an earlier analysis with other options.
     summary = {**provenance(ds), **(extra or {}), **numbers}
@@ -96,7 +98,8 @@ def trajectory_figure(ds, board, path):
         if "x" not in ds or int(ds.n_samples[0]) < 2:
             return
         n = int(ds.n_samples[0])
-        x, y = ds.x[0].values[:n], ds.y[0].values[:n]
+        first = ds[["x", "y"]].isel(drop_id=0, sample=slice(0, n)).load()  # one read of its batch
+        x, y = first.x.values, first.y.values
     else:
         if "trajectory" not in ds:
             return
@@ -146,10 +149,13 @@ def export_drops(ds, out, board, drops, csv_drops=None, vtk_name="board.vtu"):
         raise ConfigError("--vtk", vtk_name, "must be a file name ending in .vtu (VTK XML UnstructuredGrid)")
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for drop in drops:
+    if ds.attrs["model"] == "dem":  # read together: the drops share the stored batches
+        longest = int(ds.n_samples[drops].max()) if drops else 0
+        chosen = ds[["x", "y", "z", "n_samples"]].isel(drop_id=drops, sample=slice(0, longest)).load()
+    for k, drop in enumerate(drops):
         if ds.attrs["model"] == "dem":
-            n = int(ds.n_samples[drop])
-            paths.append(np.column_stack([ds[name][drop].values[:n] for name in ("x", "y", "z")]))
+            n = int(chosen.n_samples[k])
+            paths.append(np.column_stack([chosen[name][k].values[:n] for name in ("x", "y", "z")]))
         else:
             x = ds.trajectory[drop].values + board.centre_x
             paths.append(np.column_stack([x, board.row_y(),

@@ -7,6 +7,7 @@ end (the layout of galton's ensemble files), or as a list of 1-D arrays.
 """
 
 import numpy as np
+from numba import njit
 from scipy import fft
 
 
@@ -37,15 +38,16 @@ def as_padded(series):
     return values[:, : int(lengths.max(initial=0))], lengths
 
 
-def _autocorrelation_sums(values, max_lag):
-    """Σ_i a_i a_{i+τ} for τ < max_lag, per row, with NaN taken as 0. Shape (rows, max_lag)."""
+def _autocorrelation_sums(values, max_lag, workers=None):
+    """Σ_i a_i a_{i+τ} for τ < max_lag, per row, with NaN taken as 0. Shape (rows, max_lag).
+    ``workers``: threads of the transforms (SciPy's; -1 every core)."""
     n = values.shape[1]
     size = fft.next_fast_len(2 * n)
-    spectrum = fft.rfft(np.nan_to_num(values), n=size, axis=1)
-    return fft.irfft(spectrum * spectrum.conj(), n=size, axis=1)[:, :max_lag]
+    spectrum = fft.rfft(np.nan_to_num(values), n=size, axis=1, workers=workers)
+    return fft.irfft(spectrum * spectrum.conj(), n=size, axis=1, workers=workers)[:, :max_lag]
 
 
-def per_series(values, lengths, kind, max_lag=None, chunk=256):
+def per_series(values, lengths, kind, max_lag=None, chunk=16, workers=None):
     """Per-series time-origin average of a lagged quantity, computed in O(N log N).
 
     Parameters
@@ -58,37 +60,57 @@ def per_series(values, lengths, kind, max_lag=None, chunk=256):
     max_lag : int, optional
         Number of lags, τ = 0 ... max_lag - 1 (default: the longest series).
     chunk : int
-        Series transformed at once (bounds memory).
+        Series transformed at once, of like lengths.
+    workers : int, optional
+        Threads of the transforms (-1: every core); the result does not depend on it.
 
     Returns
     -------
     ndarray, shape (n_series, max_lag)
         NaN where τ ≥ the series' length.
     """
+    if kind not in ("msd", "acf"):
+        raise ValueError(f"kind must be 'msd' or 'acf', not {kind!r}")
     n_series, n_samples = values.shape
     max_lag = n_samples if max_lag is None else min(int(max_lag), n_samples)
     out = np.full((n_series, max_lag), np.nan)
-    lag = np.arange(max_lag)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    # Series of like length are transformed together, each block at its own longest length:
+    # a third less work than padding every series to the longest (DEM drops differ 2x).
+    order = np.argsort(lengths, kind="stable")
     for start in range(0, n_series, chunk):
-        block = values[start:start + chunk]
-        n = lengths[start:start + chunk, None]
-        origins = n - lag[None, :]
-        products = _autocorrelation_sums(block, max_lag)
-        if kind == "msd":
-            squares = np.nan_to_num(block) ** 2
-            cumulative = np.concatenate([np.zeros((len(block), 1)), np.cumsum(squares, axis=1)], axis=1)
-            # Σ_{i<N-τ} a_i² + Σ_{i≥τ} a_i² - 2 Σ a_i a_{i+τ}, each over the series' own N.
-            head = np.take_along_axis(cumulative, np.clip(origins, 0, None), axis=1)
-            tail = np.take_along_axis(cumulative, np.clip(n, 0, None), axis=1) - cumulative[:, lag]
-            sums = head + tail - 2.0 * products
-            sums = np.maximum(sums, 0.0)  # round-off can leave tiny negatives at short lags
-        elif kind == "acf":
-            sums = products
-        else:
-            raise ValueError(f"kind must be 'msd' or 'acf', not {kind!r}")
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out[start:start + chunk] = np.where(origins > 0, sums / origins, np.nan)
+        rows = order[start:start + chunk]
+        width = int(lengths[rows].max())
+        block = np.nan_to_num(values[rows, :width])
+        lags = min(max_lag, width)
+        products = _autocorrelation_sums(block, lags, workers)
+        means = np.full((len(rows), lags), np.nan)
+        _origin_means(block, lengths[rows], products, kind == "msd", means)
+        out[rows, :lags] = means
     return out
+
+
+@njit(cache=True)
+def _origin_means(values, lengths, products, msd, out):
+    """Divide each series' lag sums by its number of time origins, N - τ, in place in ``out``;
+    for the MSD first Σ_{i<N-τ} a_i² + Σ_{i≥τ} a_i² - 2 Σ a_i a_{i+τ}, each over the
+    series' own N (one pass, where NumPy took six over the whole block)."""
+    cumulative = np.zeros(values.shape[1] + 1)
+    for s in range(values.shape[0]):
+        n = lengths[s]
+        if msd:
+            for i in range(values.shape[1]):
+                cumulative[i + 1] = cumulative[i] + values[s, i] * values[s, i]
+        for lag in range(out.shape[1]):
+            origins = n - lag
+            if origins <= 0:
+                out[s, lag] = np.nan
+                continue
+            total = products[s, lag]
+            if msd:
+                # round-off can leave tiny negatives at short lags
+                total = max(cumulative[origins] + cumulative[n] - cumulative[lag] - 2.0 * total, 0.0)
+            out[s, lag] = total / origins
 
 
 def ensemble_mean(per_series_values):
@@ -101,16 +123,31 @@ def ensemble_mean(per_series_values):
         Standard error of that mean across series (NaN where fewer than 2 series).
     count : ndarray of int, shape (max_lag,)
     """
-    finite = np.isfinite(per_series_values)
-    count = finite.sum(axis=0)
-    values = np.where(finite, per_series_values, 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = values.sum(axis=0) / count
-        squares = (np.where(finite, per_series_values - mean, 0.0) ** 2).sum(axis=0)
-        stderr = np.sqrt(squares / (count - 1) / count)
-    mean = np.where(count > 0, mean, np.nan)
-    stderr = np.where(count > 1, stderr, np.nan)
+    values = np.ascontiguousarray(per_series_values, dtype=float)
+    mean, stderr, count = np.empty(values.shape[1]), np.empty(values.shape[1]), np.zeros(values.shape[1], np.int64)
+    _column_statistics(values, mean, stderr, count)
     return mean, stderr, count
+
+
+@njit(cache=True)
+def _column_statistics(values, mean, stderr, count):
+    """Per column, over its finite entries: the mean and the standard error of the mean (two
+    passes, row by row, so that the large array is read in memory order)."""
+    total = np.zeros(values.shape[1])
+    for s in range(values.shape[0]):
+        for j in range(values.shape[1]):
+            if np.isfinite(values[s, j]):
+                total[j] += values[s, j]
+                count[j] += 1
+    for j in range(values.shape[1]):
+        mean[j] = total[j] / count[j] if count[j] > 0 else np.nan
+    squares = np.zeros(values.shape[1])
+    for s in range(values.shape[0]):
+        for j in range(values.shape[1]):
+            if np.isfinite(values[s, j]):
+                squares[j] += (values[s, j] - mean[j]) ** 2
+    for j in range(values.shape[1]):
+        stderr[j] = np.sqrt(squares[j] / (count[j] - 1) / count[j]) if count[j] > 1 else np.nan
 
 
 def per_series_direct(values, lengths, kind, max_lag=None):

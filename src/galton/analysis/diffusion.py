@@ -99,14 +99,6 @@ class VacfResult:
     correlation_time_stderr: float
 
 
-def _lag_average(series, kind, dt, max_lag):
-    """Per-series and ensemble lag averages of one kind, with lags in time units."""
-    values, lengths = as_padded(series)
-    per = per_series(values, lengths, kind, max_lag)
-    mean, stderr, count = ensemble_mean(per)
-    return per, mean, stderr, count, np.arange(per.shape[1]) * dt, lengths
-
-
 def _bootstrap_rows(n, seed=0, samples=BOOTSTRAP_SAMPLES):
     rng = np.random.default_rng(seed)
     return rng.integers(0, n, size=(samples, n))
@@ -172,8 +164,31 @@ def msd_diffusion(positions, dt=1.0, fit_window=None, convention="standard", max
     >>> bool(abs(r.diffusion - 0.5) < 4 * r.diffusion_stderr)
     True
     """
+    values, lengths = as_padded(positions)
+    return msd_from_lags(per_series(values, lengths, "msd", max_lag), lengths, dt, fit_window, convention, seed)
+
+
+def msd_from_lags(per, lengths, dt=1.0, fit_window=None, convention="standard", seed=0):
+    """:func:`msd_diffusion` from the per-trajectory time-origin-averaged MSDs.
+
+    Parameters
+    ----------
+    per : ndarray, shape (n_traj, n_lags)
+        Each trajectory's MSD at lags 0, dt, ... (m²; NaN beyond its length), as
+        :func:`galton.analysis.correlation.per_series` or
+        :class:`galton.analysis.streaming.HistoryLags` give them.
+    lengths : ndarray of int, shape (n_traj,)
+        Samples in each trajectory.
+    dt, fit_window, convention, seed
+        As for :func:`msd_diffusion`.
+
+    Returns
+    -------
+    MsdResult
+    """
     msd_factor, _ = _factors(convention)
-    per, mean, stderr, count, lag, lengths = _lag_average(positions, "msd", dt, max_lag)
+    mean, stderr, count = ensemble_mean(per)
+    lag = np.arange(per.shape[1]) * dt
     if fit_window is None:
         duration = np.median(lengths - 1) * dt
         fit_window = (0.2 * duration, 0.5 * duration)
@@ -296,8 +311,27 @@ def vacf_diffusion(velocities, dt, cutoff=None, convention="standard", max_lag=N
     >>> bool(abs(r.diffusion - 0.005) < 4 * r.diffusion_stderr)
     True
     """
+    values, lengths = as_padded(velocities)
+    return vacf_from_lags(per_series(values, lengths, "acf", max_lag), dt, cutoff, convention, seed)
+
+
+def vacf_from_lags(per, dt, cutoff=None, convention="standard", seed=0):
+    """:func:`vacf_diffusion` from the per-trajectory time-origin-averaged VACFs.
+
+    Parameters
+    ----------
+    per : ndarray, shape (n_traj, n_lags)
+        Each trajectory's VACF at lags 0, dt, ... (m²/s²; NaN beyond its length).
+    dt, cutoff, convention, seed
+        As for :func:`vacf_diffusion`.
+
+    Returns
+    -------
+    VacfResult
+    """
     _, vacf_factor = _factors(convention)
-    per, mean, stderr, count, lag, _ = _lag_average(velocities, "acf", dt, max_lag)
+    mean, stderr, _ = ensemble_mean(per)
+    lag = np.arange(per.shape[1]) * dt
     finite = np.isfinite(mean)
     running = np.full(mean.shape, np.nan)
     running[finite] = integrate.cumulative_trapezoid(mean[finite], lag[finite], initial=0.0)

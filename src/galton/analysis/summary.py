@@ -10,7 +10,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..map.model import REGIMES, diffusive_bound
-from .diffusion import msd_diffusion, vacf_diffusion
+from .diffusion import msd_diffusion, msd_from_lags, vacf_from_lags
+from .streaming import HistoryLags
 from .dispersion import dispersion_per_height, radial_dispersion, variance_diffusion
 from .distribution import exit_distribution
 from .velocities import drop_velocities, free_fall_bounds, mean_with_interval
@@ -20,7 +21,8 @@ from .velocities import drop_velocities, free_fall_bounds, mean_with_interval
 MAX_BINS = 100_000
 
 
-def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", residence_time=None, bin_width=None):
+def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", residence_time=None, bin_width=None,
+            lags=None):
     """Run every analysis that the ensemble's data supports.
 
     Parameters
@@ -37,6 +39,9 @@ def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", reside
         Map only: a residence time (s) to turn per-row quantities into per-second ones.
     bin_width : float, optional
         Exit histogram bin width (m); default one pin pitch, bins centred on the last row's pins.
+    lags : HistoryLags, optional
+        DEM only: the histories' lag functions gathered while the run was in memory; the
+        batches it lacks are read from ``ds`` (default: all of them).
 
     Returns
     -------
@@ -47,7 +52,7 @@ def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", reside
     """
     model = ds.attrs.get("model")
     if model == "dem":
-        return _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width)
+        return _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width, lags)
     if model == "map":
         return _analyze_map(ds, fit_window, convention, residence_time, bin_width)
     raise ValueError(f"not a galton ensemble (attribute model = {model!r})")
@@ -160,7 +165,7 @@ def where_stopped(ds):
     if "y" not in ds:
         counts["unknown"] = int((~at_wall).sum())
         return counts
-    y_history = ds.y.values[stuck]
+    y_history = ds.y.isel(drop_id=np.flatnonzero(stuck)).values  # only the stuck drops are read
     last = np.where(np.isfinite(y_history), np.arange(y_history.shape[1]), -1).max(axis=1)
     y = y_history[np.arange(len(last)), np.maximum(last, 0)]
     spacing, pitch = float(a["row_spacing_m"]), float(a["pin_pitch_m"])
@@ -176,7 +181,7 @@ def where_stopped(ds):
     return counts
 
 
-def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
+def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width, lags=None):
     exited = ds.exited.values.astype(bool)
     n_exited = int(exited.sum())
     height = float(ds.attrs["height_m"])
@@ -222,13 +227,18 @@ def _analyze_dem(ds, fit_window, vacf_cutoff, convention, bin_width):
                         "D_radial_m2_s": radial.diffusion})
         curves["radial"] = radial
     if "x" in ds:
-        msd = _attempt(skipped, "msd", msd_diffusion, ds.x.values[exited], dt, fit_window, convention,
+        lags = HistoryLags() if lags is None else lags
+        lags.complete(ds)
+        ids, lengths, msd_per, vacf_per = lags.gathered()
+        if not np.array_equal(ids, np.flatnonzero(exited)):
+            raise ValueError("the lag functions handed to the analysis are of other drops than this ensemble's")
+        msd = _attempt(skipped, "msd", msd_from_lags, msd_per, lengths, dt, fit_window, convention,
                        option=("--fit-window", fit_window))
         if msd is not None:
             summary.update({"D_msd_m2_s": msd.diffusion, "D_msd_stderr_m2_s": msd.diffusion_stderr,
                             "D_msd_fit_window_s": list(msd.fit_window)})
             curves["msd"] = msd
-        vacf = _attempt(skipped, "vacf", vacf_diffusion, ds.vx.values[exited], dt, vacf_cutoff, convention,
+        vacf = _attempt(skipped, "vacf", vacf_from_lags, vacf_per, dt, vacf_cutoff, convention,
                         option=("--vacf-cutoff", vacf_cutoff))
         if vacf is not None:
             summary.update({"D_vacf_m2_s": vacf.diffusion, "D_vacf_stderr_m2_s": vacf.diffusion_stderr,

@@ -102,9 +102,6 @@ AUTO_TRAJECTORY_VALUES = 20_000_000
 
 
 def cmd_map(args):
-    from .. import report
-    from ..studies import c_sweep
-
     overrides = {f"map.{key}": getattr(args, key) for key in ("c", "drops", "seed") if getattr(args, key) is not None}
     config = load_config(config_source(args), overrides)
     board, release, params = config.board, config.release, config.map
@@ -112,6 +109,9 @@ def cmd_map(args):
     check_device_here(args, args.device, "--device")
     if args.sweep:
         from ..map.model import check_kick
+
+        from .. import report
+        from ..studies import c_sweep
 
         c_values = sweep_values(args.sweep)
         check_kick(c_values[-1], board, "--sweep")
@@ -127,6 +127,7 @@ def cmd_map(args):
     keep = {"yes": True, "no": False}.get(args.trajectories, params.drops * board.rows <= AUTO_TRAJECTORY_VALUES)
     check_map_memory(board, params, keep)
     with cluster(args) as client, locked_folder(args.out or f"out/map-{config.name}", "map") as out:
+        _import_in_background("galton.report")
         return _map_run(config, analysis, out, keep, args.tables, args.device, client)
 
 
@@ -175,7 +176,24 @@ def cmd_run(args):
     check_device_here(args, config.dem.device, "dem.device")
     with cluster(args) as client, locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
         _warn_of_wall_pockets(config.board)  # once the request is accepted: a refusal stays one line
+        _import_in_background("galton.report")
         return _dem_run(config, args, analysis, out, client)
+
+
+def _import_in_background(module):
+    """Start importing ``module`` (here the analyses and figures: SciPy's statistics and
+    matplotlib, 1.5 s) in a thread while the simulation runs; the command imports it again
+    when it needs it, then at no cost, or waits for the import in progress."""
+    import importlib
+    import threading
+
+    def load():
+        try:
+            importlib.import_module(module)
+        except BaseException:  # the command's own import says what went wrong, where it is seen
+            pass
+
+    threading.Thread(target=load, name=f"import {module}", daemon=True).start()
 
 
 def _warn_of_wall_pockets(board):
@@ -230,6 +248,7 @@ def _replay(args):
 
 def _dem_run(config, args, analysis, out, client=None):
     from .. import report
+    from ..analysis.streaming import HistoryLags
     from ..dem.runner import RunInterrupted, run_dem
 
     store = out / "ensemble.zarr"
@@ -243,15 +262,16 @@ def _dem_run(config, args, analysis, out, client=None):
         check_resumable(config, store, args.batch_size)  # refused before the banner, on one line
     print(f"DEM: {config.dem_drops} drops on {config.name}, dt = {config.dem.time_step:.3g} s "
           f"(t_c / {config.dem.collision_time / config.dem.time_step:.1f}); writing {out}", file=sys.stderr)
+    lags = HistoryLags()  # the analyses' lag sums, from each batch while it is in memory
     try:
         ds = run_dem(config, store=store, resume=args.resume, batch_size=args.batch_size,
-                     progress=not args.no_progress, client=client)
+                     progress=not args.no_progress, client=client, on_batch=lags.add_batch)
     except RunInterrupted as stop:
         sys.stderr.write(f"galton: {stop}\n")
         return 130
     try:
         report.write_tables(ds, out, config.board)
-        summary = report.analyze_run(ds, out, config.board, **analysis)
+        summary = report.analyze_run(ds, out, config.board, lags=lags, **analysis)
     except KeyboardInterrupt:
         sys.stderr.write(f"galton: interrupted during the analysis; every drop is saved in {out}: "
                          f"`galton analyze {out}` finishes it\n")

@@ -19,15 +19,20 @@ from .. import __version__
 from ..errors import ConfigError
 from ..cluster import run_points
 from ..geometry import board_attrs
-from ..io import (atomic_output, batch_checksum, damaged_batches, load_ensemble, open_checked, settings_to_toml,
-                  software_versions)
+from ..io import (atomic_output, batch_checksum, consolidate_store, damaged_batches, load_ensemble, open_checked,
+                  settings_to_toml, software_versions)
 from ..resources import check_memory
 from ..rng import MAX_SEED, SPIN_COUNTERS, Z_COUNTER, release_offsets, uniform_draws
 from ..state import STATE
 from .kernel import simulate_drops
 from .params import SURFACES
 
-HISTORY_CHUNK = 1000  # samples per Zarr chunk along time
+#: Samples per Zarr chunk along time. A chunk costs a fixed overhead to write, so few large
+#: ones (a batch's drops x 5000 samples) write 1500 histories in a third of the time that
+#: chunks of 1000 samples took here; a drop's history is read a batch at a time anyway.
+HISTORY_CHUNK = 5000
+#: Zstandard at level 1: 15 % faster to write than the default level, as small.
+HISTORY_CODEC_LEVEL = 1
 
 
 def kernel_arguments(board, params, gravity=None):
@@ -99,7 +104,7 @@ def initial_states(board, release, seed, first_drop, count):
 
 
 def simulate(board, params, initial, gravity=None, time_limit=None, histories=True, skip_free_flight=True,
-             integrator=None, device=None):
+             integrator=None, device=None, history=None):
     """Run the kernel on given initial states (one batch, in memory).
 
     Parameters
@@ -122,6 +127,9 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
         Override of ``params.integrator`` ("fixed" or "hybrid").
     device : str, optional
         Override of ``params.device`` ("cpu" or "gpu"; see :mod:`galton.dem.gpu`).
+    history : ndarray, optional
+        A float32 array of at least (n, samples, 9) to record into, e.g. one reused from
+        batch to batch (:class:`HistoryBuffers`); default a new one.
 
     Returns
     -------
@@ -135,8 +143,9 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
     max_steps = int(np.ceil(limit / params.time_step - 1e-9))
     max_samples = max_steps // params.steps_per_sample + 1 if histories else 1
     n = len(initial)
+    shape = (n, max_samples, len(STATE))
     out = {
-        "history": np.empty((n, max_samples, len(STATE)), dtype=np.float32),
+        "history": np.empty(shape, dtype=np.float32) if history is None else history[:n, :max_samples],
         "final_state": np.empty((n, len(STATE))),
         "steps": np.empty(n, dtype=np.int64),
         "samples": np.empty(n, dtype=np.int64),
@@ -245,7 +254,26 @@ class RunInterrupted(Exception):
                          "run the same command again with --resume to complete it")
 
 
-def compute_batch(board, params, release, seed, start, stop, histories=True):
+class HistoryBuffers:
+    """History arrays handed out in turn, so that a run's batches reuse two of them: a batch's
+    histories are a fresh 54 MB array on njit-90, and the operating system's zeroing of its
+    pages on first touch cost the kernel 40 % of its time here. A batch's buffer comes round
+    again two batches later, once its batch is written (the run waits for that first)."""
+
+    def __init__(self, count=2):
+        self._arrays = [None] * count
+        self._turn = 0
+
+    def next(self, shape):
+        """A float32 array of ``shape`` (its contents undefined), the least recently given."""
+        slot = self._turn % len(self._arrays)
+        self._turn += 1
+        if self._arrays[slot] is None or self._arrays[slot].shape != shape:
+            self._arrays[slot] = np.empty(shape, dtype=np.float32)
+        return self._arrays[slot]
+
+
+def compute_batch(board, params, release, seed, start, stop, histories=True, buffers=None):
     """Drops ``start ... stop - 1`` of an ensemble, run and packed as one batch (a Dask task
     on a cluster; a step of the loop otherwise).
 
@@ -253,16 +281,21 @@ def compute_batch(board, params, release, seed, start, stop, histories=True):
     -------
     xarray.Dataset
         The batch's per-drop results and histories (dims drop_id, sample), with each drop's
-        share of the kernel's wall time in ``compute_time`` (s).
+        share of the kernel's wall time in ``compute_time`` (s). With ``buffers``
+        (:class:`HistoryBuffers`), the histories live in one of its arrays, valid until it
+        is handed out again.
     """
     initial = initial_states(board, release, seed, start, stop - start)
+    history = None
+    if buffers is not None and histories:
+        history = buffers.next((stop - start, params.max_samples, len(STATE)))
     started = time.perf_counter()
-    result = simulate(board, params, initial, histories=histories)
+    result = simulate(board, params, initial, histories=histories, history=history)
     return _batch_dataset(board, params, start, initial, result, time.perf_counter() - started)
 
 
 def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=50, progress=False,
-            histories=True, client=None):
+            histories=True, client=None, on_batch=None):
     """Run a DEM ensemble (the project's main job).
 
     Parameters
@@ -286,6 +319,11 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     client : distributed.Client, optional
         Run the batches as tasks on this Dask cluster (see :mod:`galton.cluster`); this
         process writes the store. The ensemble is the same drop for drop.
+    on_batch : callable, optional
+        Called with each finished batch (an xarray.Dataset over its drops) while it is in
+        memory, once it is stored, in the writer thread (so alongside the kernel's next
+        batch): e.g. :meth:`galton.analysis.streaming.HistoryLags.add_batch`. Batches that
+        a resume finds done are not handed over.
 
     Returns
     -------
@@ -327,6 +365,7 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         else:  # made whole under a temporary name: a kill mid-creation leaves no half store
             with atomic_output(store) as temporary:
                 _create_store(temporary, drops, max_samples, batch_size, attrs, params.sample_interval)
+        arrays = _open_for_writing(store)
     spans = [(start, min(drops, start + batch_size)) for start in range(0, drops, batch_size)]
     spans = [(start, stop) for start, stop in spans if not done[start:stop].all()]
     pieces = []
@@ -336,19 +375,23 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     with _Interrupt(enabled=store is not None) as interrupt, ThreadPoolExecutor(max_workers=1) as writer:
         pending = None
         # In order here; on a cluster as batches finish, two per worker in flight (histories are large).
-        batches = run_points(compute_batch, [(config.board, params, config.release, seed, *span, histories)
+        # Stored batches reuse two history arrays here; kept in memory (or on a cluster) each has its own.
+        buffers = HistoryBuffers(2) if store is not None and client is None else None
+        batches = run_points(compute_batch, [(config.board, params, config.release, seed, *span, histories, buffers)
                                              for span in spans], client, "dem-batch", per_worker=2,
                              stop=lambda: interrupt.requested)
         for index, batch in batches:
             start, stop = spans[index]
             if store is None:
                 pieces.append(batch)
+                if on_batch is not None:
+                    on_batch(batch)
                 done[start:stop] = True
                 bar.update(stop - start)
                 continue
             if pending is not None:
                 _finish(pending, done, bar)
-            pending = (writer.submit(_write_batch, store, batch, start, stop), start, stop)
+            pending = (writer.submit(_write_batch, arrays, batch, start, stop, on_batch), start, stop)
         if pending is not None:
             _finish(pending, done, bar)
     if not done.all():
@@ -363,6 +406,7 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         ds = ds.assign_coords(time=("sample", np.arange(ds.sizes["sample"]) * params.sample_interval, {"units": "s"}))
         ds.attrs.update(attrs)
     else:
+        consolidate_store(store)
         ds = load_ensemble(store)
     # The simulation's wall time, over every session of a resumed run: each finished batch
     # keeps its own kernel time, so a resume adds only the batches it ran.
@@ -381,16 +425,39 @@ def check_ensemble_memory(drops):
     check_memory("dem.drops", drops, BYTES_PER_DROP * drops)
 
 
-def _write_batch(store, batch, start, stop):
+def _open_for_writing(store):
+    """The store's arrays, opened once for the run's batch writes: {name: zarr.AsyncArray}."""
+    import zarr
+
+    group = zarr.open_group(str(store), mode="r+")
+    return {name: array.async_array for name, array in group.arrays()}
+
+
+def _write_batch(arrays, batch, start, stop, on_batch=None):
     """Store one batch's drops (with their checksum): only the sample range they used, then
-    their completed flags."""
-    used = -(-int(batch.n_samples.max()) // HISTORY_CHUNK) * HISTORY_CHUNK
-    region = {"drop_id": slice(start, stop), "sample": slice(0, min(used, batch.sizes["sample"]))}
-    batch.isel(sample=region["sample"]).drop_vars("drop_id").to_zarr(str(store), region=region, mode="r+",
-                                                                      consolidated=False)
+    their completed flags; then hand the batch to ``on_batch``.
+
+    Every variable's region is written in one call of Zarr's event loop, concurrently: one
+    call per variable (as xarray's region writes make) waited on that loop once each, which,
+    with the kernel's threads on every core, cost more than the writing itself here."""
+    import asyncio
+
+    from zarr.core.sync import sync
+
+    used = min(-(-int(batch.n_samples.max()) // HISTORY_CHUNK) * HISTORY_CHUNK, batch.sizes["sample"])
+    regions = {name: ((slice(start, stop),) if variable.dims == ("drop_id",) else (slice(start, stop), slice(0, used)),
+                      np.ascontiguousarray(variable.values if variable.dims == ("drop_id",) else variable.values[:, :used]))
+               for name, variable in batch.data_vars.items()}
+
+    async def write(names):
+        await asyncio.gather(*(arrays[name].setitem(*regions[name]) for name in names))
+
+    sync(write(list(regions)))
     # Marked complete only once its data are on disk: resume trusts this flag.
-    xr.Dataset({"completed": ("drop_id", np.ones(stop - start, dtype=bool))}).to_zarr(
-        str(store), region={"drop_id": region["drop_id"]}, mode="r+", consolidated=False)
+    regions["completed"] = ((slice(start, stop),), np.ones(stop - start, dtype=bool))
+    sync(write(["completed"]))
+    if on_batch is not None:
+        on_batch(batch)
 
 
 def _finish(pending, done, bar):
@@ -407,22 +474,35 @@ def _progress_bar(total, initial, enabled):
                 desc="DEM drops")
 
 
-def _create_store(store, drops, max_samples, batch_size, attrs, interval):
-    import dask.array as da
+#: The per-drop variables of a DEM store and their types.
+PER_DROP = {"release_x": np.float64, "exit_x": np.float64, "residence_time": np.float64, "exited": bool,
+            "pin_contacts": np.int64, "wall_contacts": np.int64, "steps": np.int64, "n_samples": np.int64,
+            "compute_time": np.float64, "batch_checksum": np.int64, "completed": bool}
 
-    nan = da.full((drops, max_samples), np.nan, dtype=np.float32, chunks=(batch_size, HISTORY_CHUNK))
-    per_drop = {"release_x": np.float64, "exit_x": np.float64, "residence_time": np.float64, "exited": bool,
-                "pin_contacts": np.int64, "wall_contacts": np.int64, "steps": np.int64, "n_samples": np.int64, "compute_time": np.float64,
-                "batch_checksum": np.int64, "completed": bool}
-    data = {name: ("drop_id", da.zeros(drops, dtype=dtype, chunks=batch_size)) for name, dtype in per_drop.items()}
-    data.update({name: (("drop_id", "sample"), nan) for name in STATE})
-    template = xr.Dataset(data, coords={"drop_id": np.arange(drops),
-                                        "time": ("sample", np.arange(max_samples) * interval, {"units": "s"})},
-                          attrs=attrs)
-    # compute=False writes the metadata and the (NumPy) coordinates; data arrive by region.
-    # Samples never written (past every drop's end) must read back as NaN, not 0.
-    encoding = {name: {"_FillValue": np.float32(np.nan)} for name in STATE}
-    template.to_zarr(str(store), mode="w", compute=False, consolidated=False, encoding=encoding)
+
+def _create_store(store, drops, max_samples, batch_size, attrs, interval):
+    """An empty DEM store as xarray reads it (dimension names, the ``time`` coordinate),
+    made by Zarr directly: xarray's template of lazy arrays took 1.4 s here to say the same."""
+    import zarr
+    from zarr.codecs import ZstdCodec
+
+    root = zarr.open_group(str(store), mode="w", attributes=_json_ready(attrs))
+    root.create_array("drop_id", data=np.arange(drops), dimension_names=["drop_id"])
+    root.create_array("time", data=np.arange(max_samples) * interval, dimension_names=["sample"],
+                      attributes={"units": "s"})
+    for name, dtype in PER_DROP.items():
+        root.create_array(name, shape=(drops,), chunks=(batch_size,), dtype=dtype, fill_value=0,
+                          dimension_names=["drop_id"])
+    # Samples never written (past every drop's end) read back as NaN, not 0.
+    for name in STATE:
+        root.create_array(name, shape=(drops, max_samples), chunks=(batch_size, min(HISTORY_CHUNK, max_samples)),
+                          dtype=np.float32, fill_value=np.nan, compressors=ZstdCodec(level=HISTORY_CODEC_LEVEL),
+                          dimension_names=["drop_id", "sample"], attributes={"coordinates": "time"})
+
+
+def _json_ready(attrs):
+    """Attributes as plain Python values (NumPy scalars become floats, ints and bools)."""
+    return {key: value.item() if isinstance(value, np.generic) else value for key, value in attrs.items()}
 
 
 def _settings_difference(stored, current):

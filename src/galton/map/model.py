@@ -213,7 +213,7 @@ def classify_tail(tail, pitch, row_offset):
     return DIFFUSIVE
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def run_map_kernel(seed, first_drop, offset, rows, a, c, pitch, row_offset,
                    release_x, exit_x, regime, trajectories):
     """Iterate drops ``first_drop ... first_drop + len(exit_x) - 1`` through ``rows`` rows.
