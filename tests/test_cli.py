@@ -361,8 +361,11 @@ def test_a_damaged_store_is_refused_and_resume_redoes_its_batches(tmp_path):
     first, again = (json.loads((out / "summary.json").read_text()) for out in (whole, cut))
     for key in ("exit_std_m", "D_msd_m2_s", "residence_time_mean_s", "ball_steps"):
         assert first[key] == again[key]
-    (cut / "ensemble.zarr" / "x" / "zarr.json").unlink()  # a history array's metadata lost
-    status, _, err = galton("analyze", str(cut))
+    (cut / "ensemble.zarr" / "x" / "zarr.json").unlink()  # a history array's metadata lost ...
+    assert galton("analyze", str(cut))[0] == 0  # ... is kept in the root's consolidated copy too
+    root = cut / "ensemble.zarr" / "zarr.json"
+    root.write_text(json.dumps({k: v for k, v in json.loads(root.read_text()).items() if k != "consolidated_metadata"}))
+    status, _, err = galton("analyze", str(cut))  # both copies lost
     assert status == 2 and "x cannot be read" in err
     status, _, err = galton("run", str(config), "--drops", "6", "--batch-size", "2", "--out", str(cut), "--resume")
     assert status == 2 and len(err.strip().splitlines()) == 1 and "x cannot be read" in err  # refused, one line

@@ -383,7 +383,8 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         for index, batch in batches:
             start, stop = spans[index]
             if store is None:
-                pieces.append(batch)
+                # each kept only as long as its longest drop: a batch's buffer spans the time limit
+                pieces.append(batch.isel(sample=slice(0, max(1, int(batch.n_samples.max())))).copy(deep=True))
                 if on_batch is not None:
                     on_batch(batch)
                 done[start:stop] = True
@@ -400,9 +401,9 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     bar.close()
     wall = time.perf_counter() - started
     if store is None:
+        longest = max(piece.sizes["sample"] for piece in pieces)
+        pieces = [piece.pad(sample=(0, longest - piece.sizes["sample"])) for piece in pieces]  # NaN after the ends
         ds = xr.concat(sorted(pieces, key=lambda piece: int(piece.drop_id[0])), dim="drop_id")
-        longest = int(ds.n_samples.max())
-        ds = ds.isel(sample=slice(0, longest))
         ds = ds.assign_coords(time=("sample", np.arange(ds.sizes["sample"]) * params.sample_interval, {"units": "s"}))
         ds.attrs.update(attrs)
     else:
