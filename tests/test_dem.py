@@ -2,7 +2,6 @@
 dt convergence, symmetry, and reproducibility across threads and batches."""
 
 import dataclasses
-import signal
 
 import numba
 import numpy as np
@@ -11,6 +10,7 @@ from scipy.spatial import cKDTree
 
 import galton
 from galton.dem.params import SURFACES
+from conftest import interrupt_the_first_batch
 from galton.dem.runner import RunInterrupted, initial_states, run_dem, simulate
 
 SPEEDS = [0.05, 0.3, 1.0, 3.0]
@@ -411,16 +411,7 @@ def test_interrupted_run_resumes_to_the_same_result(reference, tmp_path, monkeyp
 
     config = galton.load_config("njit-90", {"board.rows": 20, "board.width": "15 cm"})
     whole = run_dem(config, drops=6, seed=2, batch_size=2, store=tmp_path / "whole.zarr")
-    calls = {"n": 0}
-    original = runner.simulate
-
-    def interrupt_after_first(*args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 1:
-            signal.raise_signal(signal.SIGINT)  # Ctrl-C while the first batch runs
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(runner, "simulate", interrupt_after_first)
+    original = interrupt_the_first_batch(monkeypatch)  # Ctrl-C while the first batch runs
     with pytest.raises(RunInterrupted) as stop:
         run_dem(config, drops=6, seed=2, batch_size=2, store=tmp_path / "cut.zarr")
     assert stop.value.done == 2  # the batch in flight was finished and kept

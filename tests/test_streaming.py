@@ -1,6 +1,5 @@
 """The analyses of a run from its batches in memory equal those of the stored run."""
 
-import signal
 import subprocess
 import sys
 import warnings
@@ -10,6 +9,7 @@ import pytest
 import xarray as xr
 
 import galton
+from conftest import interrupt_the_first_batch
 from galton.analysis import analyze
 from galton.analysis.correlation import per_series, per_series_direct
 from galton.analysis.diffusion import msd_diffusion, vacf_diffusion
@@ -52,16 +52,7 @@ def test_a_resumed_run_reads_the_earlier_sessions_batches(board, tmp_path, monke
     import galton.dem.runner as runner
 
     whole = run_dem(board, drops=18, seed=5, batch_size=6, store=tmp_path / "whole.zarr")
-    calls = {"n": 0}
-    original = runner.simulate
-
-    def interrupt_after_first(*args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 1:
-            signal.raise_signal(signal.SIGINT)
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(runner, "simulate", interrupt_after_first)
+    original = interrupt_the_first_batch(monkeypatch)
     with pytest.raises(RunInterrupted):
         run_dem(board, drops=18, seed=5, batch_size=6, store=tmp_path / "cut.zarr")
     monkeypatch.setattr(runner, "simulate", original)

@@ -8,6 +8,7 @@ import base64
 import datetime
 import html
 import json
+import os
 from importlib.resources import files
 from pathlib import Path
 from string import Template
@@ -53,7 +54,7 @@ KIND_TITLES = {"dem": "DEM run", "map": "Map run", "sweep": "c sweep", "sensitiv
                "prediction": "Predictions of a calibration"}
 
 
-def build_report(folders, title="galton report"):
+def build_report(folders, title="galton report", base=None):
     """The report's HTML text for run and study folders.
 
     Parameters
@@ -61,6 +62,9 @@ def build_report(folders, title="galton report"):
     folders : list of Path
         Folders written by galton commands (runs, sweeps, studies, comparisons), in order.
     title : str
+    base : Path, optional
+        The folder the report will be in: a run's viewer (``galton view``) is linked relative
+        to it (default: by absolute path).
 
     Returns
     -------
@@ -75,6 +79,11 @@ def build_report(folders, title="galton report"):
         anchor = f"part-{number}"
         heading = f"{KIND_TITLES[kind]}: {folder.name}"
         body, column = _section(folder, kind)
+        viewer = folder / "viewer.html"
+        if viewer.is_file():
+            target = os.path.relpath(viewer.resolve(), Path(base).resolve()) if base is not None else viewer.resolve().as_uri()
+            body = (f'<p>The drops, to play, scrub and pick in the browser: <a href="{html.escape(str(target))}">'
+                    f"{html.escape(folder.name)}/viewer.html</a> (galton view).</p>\n") + body
         if column is not None:
             runs.append(column)
         sections.append((anchor, heading, body))
@@ -91,7 +100,7 @@ def build_report(folders, title="galton report"):
 
 def write_report(folders, path, title="galton report"):
     """Write the report of ``folders`` to ``path`` (atomically)."""
-    write_text_atomic(path, build_report(folders, title))
+    write_text_atomic(path, build_report(folders, title, base=Path(path).parent))
 
 
 def _section(folder, kind):

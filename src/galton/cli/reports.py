@@ -54,8 +54,8 @@ def cmd_report(args):
     from ..io import write_text_atomic
 
     folders = [Path(folder) for folder in args.folders]
-    text = build_report(folders, args.title)
     out = Path(args.out)
+    text = build_report(folders, args.title, base=out.parent)
     if out.is_dir():
         raise ConfigError("--out", str(out), "is a folder; give the report's file name, e.g. report.html")
     out.parent.mkdir(parents=True, exist_ok=True)

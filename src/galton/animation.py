@@ -1,0 +1,379 @@
+"""Animations of a finished run: the board to scale, drops released in turn so that it looks
+poured, the exit histogram filling in under it, a clock.
+
+The frames are drawn straight into an RGB array: a background (pins, walls, axis) drawn once
+by matplotlib, then per frame the balls stamped by a Numba function and the histogram's bars
+filled, so a frame costs about a millisecond and the encoder sets the pace. MP4 (H.264) is
+written by the ffmpeg that imageio-ffmpeg brings, GIF and WebP by Pillow; the format
+follows the file name, and the file appears whole or not at all.
+
+Positions come from :class:`Tracks`: a DEM run's sampled histories (x, y against time) or a
+map run's row-by-row positions (x against row, one row per unit of time), which
+:func:`galton.viewer` and the ParaView time series (:func:`write_time_series`) use too.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from .errors import ConfigError
+
+#: Output formats by file suffix.
+VIDEO_FORMATS = (".mp4", ".gif", ".webp")
+#: Colours (RGB) of the frame.
+BACKGROUND, PIN, WALL, BALL, BAR, TEXT = (250, 250, 247), (120, 120, 120), (60, 60, 60), (200, 40, 40), \
+    (70, 110, 180), (20, 20, 20)
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """Paths of chosen drops on a common clock.
+
+    Attributes
+    ----------
+    x, y : ndarray, shape (drops, samples)
+        Board coordinates (m), NaN after each drop's end.
+    interval : float
+        Time between samples (s for DEM runs; rows for map runs).
+    lengths : ndarray of int, shape (drops,)
+        Samples of each drop.
+    exit_x : ndarray, shape (drops,)
+        Where each leaves the board (m, board coordinates), NaN if it never left.
+    time_unit : str
+        "s" or "row".
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    interval: float
+    lengths: np.ndarray
+    exit_x: np.ndarray
+    time_unit: str
+
+    @property
+    def durations(self):
+        """Each drop's time on the board (``interval`` units)."""
+        return (self.lengths - 1) * self.interval
+
+    def at(self, times):
+        """Positions at each drop's own time ``times`` (shape (drops,); NaN before its start
+        or after its end), linearly interpolated between samples: (x, y)."""
+        index = np.asarray(times, dtype=float) / self.interval
+        inside = (index >= 0) & (index <= self.lengths - 1)
+        low = np.clip(np.floor(np.where(inside, index, 0)).astype(np.int64), 0, self.x.shape[1] - 1)
+        high = np.minimum(low + 1, self.lengths - 1)
+        fraction = np.where(inside, index, 0) - low
+        rows = np.arange(len(low))
+        x = self.x[rows, low] + fraction * (self.x[rows, high] - self.x[rows, low])
+        y = self.y[rows, low] + fraction * (self.y[rows, high] - self.y[rows, low])
+        return np.where(inside, x, np.nan), np.where(inside, y, np.nan)
+
+
+def tracks_of(ds, board, drops):
+    """:class:`Tracks` of the first ``drops`` drops of a DEM or map ensemble (DEM: those with
+    histories; map: a run with trajectories)."""
+    size = int(ds.sizes["drop_id"])
+    count = min(int(drops), size)
+    if ds.attrs["model"] == "dem":
+        if "x" not in ds:
+            raise ConfigError("RUN_DIR", None, "this DEM run kept no histories to animate")
+        lengths = ds.n_samples.values[:count].astype(np.int64)
+        part = ds[["x", "y"]].isel(drop_id=slice(0, count), sample=slice(0, max(int(lengths.max()), 1))).load()
+        exited = ds.exited.values[:count].astype(bool)
+        exit_x = np.where(exited, ds.exit_x.values[:count] + board.centre_x, np.nan)
+        return Tracks(part.x.values.astype(float), part.y.values.astype(float), float(ds.attrs["sample_interval_s"]),
+                      lengths, exit_x, "s")
+    if "trajectory" not in ds:
+        raise ConfigError("RUN_DIR", None, "this map run kept no trajectories (run it with --trajectories yes)")
+    path = np.column_stack([ds.release_x.values[:count, None], ds.trajectory.values[:count]]) + board.centre_x
+    y = np.broadcast_to(np.concatenate([[board.contact_distance], board.row_y()]), path.shape).copy()
+    lengths = np.full(count, path.shape[1], dtype=np.int64)
+    return Tracks(path, y, 1.0, lengths, path[:, -1].copy(), "row")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When each drop enters, and how simulated time maps to the video's.
+
+    Attributes
+    ----------
+    release : ndarray, shape (drops,)
+        Simulated time each drop starts (s, or rows), ``stagger`` apart.
+    speed : float
+        Simulated time per second of video.
+    fps : float
+        Frames per second.
+    frames : int
+    """
+
+    release: np.ndarray
+    speed: float
+    fps: float
+    frames: int
+
+    def simulated_time(self, frame):
+        """The simulated time (s, or rows) that frame ``frame`` shows."""
+        return frame * self.speed / self.fps
+
+
+def schedule(tracks, stagger, speed, fps, duration=None, max_frames=20_000):
+    """Releases ``stagger`` apart; enough frames for the last drop to leave (plus a second),
+    or ``duration`` seconds of video. Refuses (ConfigError) a video longer than
+    ``max_frames`` frames."""
+    for key, value in (("--stagger", stagger), ("--speed", speed), ("--fps", fps)):
+        if not np.isfinite(value) or value < 0 or (value == 0 and key != "--stagger"):
+            raise ConfigError(key, value, "must be a positive number" + (" or 0" if key == "--stagger" else ""))
+    release = np.arange(len(tracks.lengths)) * float(stagger)
+    end = float(np.max(release + tracks.durations, initial=0.0))
+    seconds = end / speed + 1.0 if duration is None else float(duration)
+    frames = int(np.ceil(seconds * fps)) + 1
+    if frames > max_frames:
+        raise ConfigError("--duration" if duration is not None else "--speed", duration or speed,
+                          f"{frames} frames; at most {max_frames} (raise --speed or shorten --duration)")
+    return Schedule(release, float(speed), float(fps), frames)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the board and its histogram sit in the frame (pixels), and its scale."""
+
+    width: int
+    height: int
+    scale: float  # pixels per metre
+    left: float  # pixel x of board x = 0
+    top: float  # pixel y of board y = top_y
+    top_y: float  # board y at the top of the drawing (m)
+    bins: np.ndarray  # histogram bin edges (board x, m)
+    histogram_top: int  # pixel rows of the histogram band
+    histogram_bottom: int
+
+    def pixels(self, x, y):
+        """Board coordinates (m) to pixel coordinates (column, row), float."""
+        return self.left + x * self.scale, self.top + (self.top_y - y) * self.scale
+
+
+def layout(board, size, release_height=0.0):
+    """Fit the board (from a little above the release to its exit line) and a histogram band
+    under it into a frame of ``size`` = (width, height) pixels; one bin per pin pitch, centred
+    on the last row's pins, as the slots under a real board."""
+    width, height = size
+    band = int(0.22 * height)
+    top_y = board.contact_distance + release_height + 2 * board.particle_diameter
+    span_y = top_y + board.height + board.contact_distance
+    text = max(170, int(0.22 * width))  # the clock's column, right of the board
+    scale = min((height - band - 30) / span_y, (width - text - 20) / board.width)
+    left = 0.5 * (width - text - board.width * scale) + 10
+    top = 15.0
+    shift = ((board.rows - 1) % 2) * board.row_offset * board.pin_pitch
+    first = board.centre_x + shift - 0.5 * board.pin_pitch
+    first -= np.ceil(first / board.pin_pitch) * board.pin_pitch
+    bins = np.arange(first, board.width + board.pin_pitch, board.pin_pitch)
+    histogram_top = int(top + span_y * scale) + 8
+    return Layout(width, height, scale, left, top, top_y, bins, histogram_top, height - 22)
+
+
+def background(board, frame_layout):
+    """The frame's still part (pins, walls, the exit line, the histogram's axis) as an RGB
+    array (height, width, 3), drawn once by matplotlib."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    lay = frame_layout
+    fig = Figure(figsize=(lay.width / 100, lay.height / 100), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.set_xlim(0, lay.width)
+    ax.set_ylim(lay.height, 0)
+    ax.axis("off")
+    fig.patch.set_facecolor(np.array(BACKGROUND) / 255)
+    pins = board.pin_positions()
+    px, py = lay.pixels(pins[:, 1], pins[:, 2])
+    radius = max(0.5 * board.pin_diameter * lay.scale, 0.8)
+    from matplotlib.collections import EllipseCollection
+
+    ax.add_collection(EllipseCollection(np.full(len(px), 2 * radius), np.full(len(px), 2 * radius), 0.0, units="xy",
+                                        offsets=np.column_stack([px, py]), offset_transform=ax.transData,
+                                        facecolors=np.array(PIN) / 255, edgecolors="none"))
+    wall_x, _ = lay.pixels(np.array([0.0, board.width]), np.zeros(2))
+    _, (y_top, y_exit) = lay.pixels(np.zeros(2), np.array([lay.top_y, -board.height - board.contact_distance]))
+    for x in wall_x:
+        ax.plot([x, x], [y_top, lay.histogram_bottom], color=np.array(WALL) / 255, lw=1.5)
+    ax.plot([wall_x[0], wall_x[1]], [lay.histogram_bottom, lay.histogram_bottom], color=np.array(WALL) / 255, lw=1)
+    bin_x, _ = lay.pixels(lay.bins, np.zeros(len(lay.bins)))
+    for x in bin_x[(bin_x > wall_x[0]) & (bin_x < wall_x[1])]:  # the slots' dividers
+        ax.plot([x, x], [lay.histogram_bottom - 6, lay.histogram_bottom], color=np.array(WALL) / 255, lw=0.6)
+    fig.canvas.draw()
+    return np.ascontiguousarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3])
+
+
+@njit(cache=True)
+def stamp_discs(image, columns, rows, radius, colour):
+    """Fill a disc of ``radius`` pixels in ``colour`` at each (column, row) of ``image``
+    (height, width, 3) uint8, in place; NaN positions are skipped."""
+    height, width = image.shape[0], image.shape[1]
+    reach = int(np.ceil(radius))
+    for k in range(columns.shape[0]):
+        cx, cy = columns[k], rows[k]
+        if not (np.isfinite(cx) and np.isfinite(cy)):
+            continue
+        for row in range(max(int(cy) - reach, 0), min(int(cy) + reach + 2, height)):
+            for column in range(max(int(cx) - reach, 0), min(int(cx) + reach + 2, width)):
+                if (column + 0.5 - cx) ** 2 + (row + 0.5 - cy) ** 2 <= radius * radius:
+                    image[row, column, 0] = colour[0]
+                    image[row, column, 1] = colour[1]
+                    image[row, column, 2] = colour[2]
+
+
+class Renderer:
+    """Frames of one animation: ``frame(k)`` is the RGB array (height, width, 3) of frame k."""
+
+    def __init__(self, board, tracks, plan, size=(1280, 720), title=""):
+        self.board, self.tracks, self.plan = board, tracks, plan
+        start = tracks.y[:, 0]
+        release_height = float(np.nanmax(start) - board.contact_distance) if len(start) else 0.0
+        self.layout = layout(board, size, max(release_height, 0.0))
+        self.still = background(board, self.layout)
+        self.ball_radius = max(0.5 * board.particle_diameter * self.layout.scale, 2.2)  # a disc, not a cross
+        self.exit_bin = np.searchsorted(self.layout.bins, tracks.exit_x) - 1
+        self.exit_time = plan.release + tracks.durations
+        self.title = title
+        self._font = None
+
+    def counts(self, t):
+        """Drops in each bin by simulated time ``t``."""
+        done = (self.exit_time <= t) & np.isfinite(self.tracks.exit_x)
+        bins = self.exit_bin[done]
+        return np.bincount(bins[(bins >= 0) & (bins < len(self.layout.bins) - 1)], minlength=len(self.layout.bins) - 1)
+
+    def frame(self, k):
+        """Frame ``k`` as an RGB uint8 array."""
+        t = self.plan.simulated_time(k)
+        image = self.still.copy()
+        x, y = self.tracks.at(t - self.plan.release)
+        columns, rows = self.layout.pixels(x, y)
+        stamp_discs(image, columns, rows, self.ball_radius, np.array(BALL, dtype=np.uint8))
+        self._draw_histogram(image, self.counts(t))
+        self._draw_text(image, t)
+        return image
+
+    def _draw_histogram(self, image, counts):
+        lay = self.layout
+        top, bottom = lay.histogram_top, lay.histogram_bottom
+        most = max(int(counts.max(initial=0)), 1)
+        # a fixed scale once the tallest bin would overflow: the final histogram fits
+        full = max(most, self._final_most())
+        edges, _ = lay.pixels(lay.bins, np.zeros(len(lay.bins)))
+        for b, count in enumerate(counts):
+            if count == 0:
+                continue
+            left, right = int(round(edges[b])) + 1, int(round(edges[b + 1]))
+            rise = int(round((bottom - top - 4) * count / full))
+            image[max(bottom - rise, top):bottom, max(left, 0):max(right, 0)] = BAR
+
+    def _final_most(self):
+        if not hasattr(self, "_most"):
+            self._most = int(self.counts(np.inf).max(initial=1))
+        return self._most
+
+    def _draw_text(self, image, t):
+        from PIL import Image, ImageDraw, ImageFont
+
+        if self._font is None:
+            self._font = ImageFont.load_default(size=max(12, self.layout.height // 36))
+        unit = "s" if self.tracks.time_unit == "s" else "rows"
+        left = int(self.layout.left + self.board.width * self.layout.scale) + 20
+        done = int(np.sum(self.exit_time <= t))
+        on_board = int(np.sum((self.plan.release <= t) & (self.exit_time > t)))
+        lines = [self.title, f"t = {t:6.2f} {unit}", f"on the board: {on_board}", f"out: {done} of {len(self.exit_time)}"]
+        patch_width = max(self.layout.width - left - 10, 10)
+        patch = Image.new("RGB", (patch_width, 6 * self._font.size), BACKGROUND)
+        ImageDraw.Draw(patch).multiline_text((0, 0), "\n".join(line for line in lines if line), fill=TEXT,
+                                             font=self._font)
+        image[20:20 + patch.height, left:left + patch.width] = np.asarray(patch)
+
+
+def write_video(renderer, path, progress=True):
+    """Write every frame of ``renderer`` to ``path`` (.mp4: H.264 through imageio-ffmpeg's
+    ffmpeg; .gif, .webp: Pillow), whole or not at all; returns the frame count."""
+    from tqdm import tqdm
+
+    from .io import atomic_output
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    frames = range(renderer.plan.frames)
+    bar = tqdm(frames, unit="frame", desc="frames", disable=not progress, dynamic_ncols=True)
+    with atomic_output(path) as temporary:
+        if suffix == ".mp4":
+            import imageio_ffmpeg
+
+            size = (renderer.layout.width, renderer.layout.height)
+            writer = imageio_ffmpeg.write_frames(str(temporary), size, fps=renderer.plan.fps, codec="libx264",
+                                                 pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=None,
+                                                 bitrate=None, macro_block_size=8,
+                                                 output_params=["-preset", "veryfast", "-crf", "23"])
+            writer.send(None)
+            try:
+                for k in bar:
+                    writer.send(renderer.frame(k))
+            finally:
+                writer.close()
+        else:
+            from PIL import Image
+
+            palette = _shared_palette(renderer) if suffix == ".gif" else None
+            images = (Image.fromarray(renderer.frame(k)) for k in bar)
+            if palette is not None:  # one palette: Pillow then stores only what changed from frame to frame
+                images = (image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images)
+            first = next(images)
+            first.save(temporary, format="GIF" if suffix == ".gif" else "WEBP", save_all=True, append_images=images,
+                       duration=int(round(1000 / renderer.plan.fps)), loop=0, **({"optimize": False} if suffix == ".gif"
+                                                                                    else {"quality": 80}))
+    bar.close()
+    return renderer.plan.frames
+
+
+def _shared_palette(renderer):
+    """A GIF palette of the frame's colours: the still background's (pins, text's edges)
+    and the balls' and bars'."""
+    from PIL import Image
+
+    swatches = np.zeros((8, renderer.layout.width, 3), dtype=np.uint8)
+    for k, colour in enumerate((BALL, BAR, TEXT, BACKGROUND)):
+        swatches[2 * k:2 * k + 2] = colour
+    return Image.fromarray(np.concatenate([renderer.frame(0), swatches])).quantize(colors=64)
+
+
+def write_time_series(tracks, plan, board, path, step):
+    """A ParaView time series: ``path`` (.pvd) listing one .vtu file per time ``step`` (in
+    ``tracks.interval`` units) in the folder ``<name>_frames`` beside it, each with the balls
+    on the board then as points (point data ``drop``) and, in the first, the pins. Returns
+    the number of time steps. ParaView plays the .pvd."""
+    import meshio
+
+    from .io import atomic_output, write_text_atomic
+
+    path = Path(path)
+    folder = path.with_name(path.stem + "_frames")
+    end = float(np.max(plan.release + tracks.durations, initial=0.0))
+    times = np.arange(0.0, end + step, step)
+    if len(times) > 20_000:
+        raise ConfigError("--step", step, f"{len(times)} time steps; at most 20000")
+    folder.mkdir(parents=True, exist_ok=True)
+    entries = []
+    z = 0.5 * board.plate_gap
+    for k, t in enumerate(times):
+        x, y = tracks.at(t - plan.release)
+        on = np.isfinite(x)
+        points = np.column_stack([x[on], y[on], np.full(on.sum(), z)]) if on.any() else np.zeros((0, 3))
+        mesh = meshio.Mesh(points, [("vertex", np.arange(len(points)).reshape(-1, 1))],
+                           point_data={"drop": np.flatnonzero(on).astype(np.int32)})
+        name = f"{path.stem}_{k:05d}.vtu"
+        with atomic_output(folder / name) as temporary:
+            meshio.write(temporary, mesh, file_format="vtu", binary=True, compression="zlib")
+        entries.append(f'    <DataSet timestep="{t:.6g}" part="0" file="{folder.name}/{name}"/>')
+    write_text_atomic(path, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+                      + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
+    return len(times)
