@@ -32,6 +32,7 @@ def test_streamed_analysis_is_the_stored_runs_bit_for_bit(board, tmp_path):
     lags = HistoryLags()
     ds = run_dem(board, drops=40, seed=3, batch_size=6, store=tmp_path / "e.zarr", on_batch=lags.add_batch)
     assert 0 < int(ds.exited.sum()) < 40  # both kinds of drop are in it
+    lags.start()  # computed in a thread, as `galton run` does beside its tables
     streamed, streamed_curves = analyze(ds, lags=lags)
     stored, stored_curves = analyze(load_ensemble(tmp_path / "e.zarr"))  # read back, a stored batch at a time
     assert _numbers(streamed) == _numbers(stored)

@@ -21,7 +21,8 @@ def _deliver_keyboard_interrupts(unraisable):
 
 
 def main(argv=None):
-    """Run the ``galton`` command (see :func:`galton.cli.main`); returns the exit status."""
+    """Run the ``galton`` command (see :func:`galton.cli.main`), then end the process with its
+    exit status."""
     sys.unraisablehook = _deliver_keyboard_interrupts
     try:
         from .cli import main as command
@@ -32,15 +33,14 @@ def main(argv=None):
     # The outcome is written and said: a Ctrl-C while the interpreter shuts its library
     # threads down would only print a traceback from inside them.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if status == INTERRUPTED:
-        # Every finished drop and file is on disk (atomic writes, batches flagged once
-        # stored). Zarr's event-loop thread may still hold the interrupted read or write,
-        # which the interpreter's shutdown would only turn into tracebacks: leave as a kill
-        # would, which the stores are made to survive.
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(status)
-    return status
+    # Every finished drop and file is on disk (atomic writes, batches flagged once stored),
+    # so leave as a kill would, which the stores are made to survive: after an interrupt,
+    # Zarr's event-loop thread may still hold the interrupted read or write, which the
+    # interpreter's shutdown would only turn into tracebacks; after a run, that shutdown
+    # (Zarr's loop, Numba's and Dask's thread pools) took 0.7 s of the user's wait here.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 if __name__ == "__main__":

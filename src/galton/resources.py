@@ -4,6 +4,17 @@ import os
 
 from .errors import ConfigError
 
+#: Most bins an exit histogram may have.
+MAX_BINS = 100_000
+
+
+def check_bin_width(bin_width, span, what):
+    """Refuse a histogram bin width (m) that cuts ``span`` (m) into more than
+    :data:`MAX_BINS` bins; ``what`` names the span in the message."""
+    if bin_width is not None and span / bin_width > MAX_BINS:
+        raise ConfigError("--bin-width", f"{bin_width:g} m", f"{span / bin_width:.3g} bins over {what}; "
+                          f"at most {MAX_BINS}")
+
 
 def memory_to_spare():
     """80 % of this machine's physical memory (bytes), leaving room for the analyses; None

@@ -12,7 +12,19 @@ import pint
 
 from .errors import ConfigError
 
-ureg = pint.UnitRegistry()
+
+
+def _registry():
+    """pint's registry, its parsed definitions cached on disk by pint (building it from its
+    text took 0.27 s of every command here, reading the cache 0.06 s); a cache that cannot
+    be used costs only that time."""
+    try:
+        return pint.UnitRegistry(cache_folder=":auto:")
+    except Exception:  # an unwritable or damaged cache folder
+        return pint.UnitRegistry()
+
+
+ureg = _registry()
 #: A power of a number ("10**3", "2^8"); powers of units ("m^3", "m**2") are fine.
 _POWER_OF_A_NUMBER = re.compile(r"[0-9.)]\s*(\*\*|\^)")
 

@@ -39,12 +39,14 @@ def as_padded(series):
 
 
 def _autocorrelation_sums(values, max_lag, workers=None):
-    """Σ_i a_i a_{i+τ} for τ < max_lag, per row, with NaN taken as 0. Shape (rows, max_lag).
-    ``workers``: threads of the transforms (SciPy's; -1 every core)."""
+    """Σ_i a_i a_{i+τ} for τ < max_lag, per row of ``values`` (zero, not NaN, past each
+    series' end). Shape (rows, max_lag). ``workers``: threads of the transforms (SciPy's;
+    -1 every core)."""
     n = values.shape[1]
     size = fft.next_fast_len(2 * n)
-    spectrum = fft.rfft(np.nan_to_num(values), n=size, axis=1, workers=workers)
-    return fft.irfft(spectrum * spectrum.conj(), n=size, axis=1, workers=workers)[:, :max_lag]
+    spectrum = fft.rfft(values, n=size, axis=1, workers=workers)
+    np.multiply(spectrum, spectrum.conj(), out=spectrum)
+    return fft.irfft(spectrum, n=size, axis=1, workers=workers, overwrite_x=True)[:, :max_lag]
 
 
 def per_series(values, lengths, kind, max_lag=None, chunk=16, workers=None):
@@ -81,36 +83,34 @@ def per_series(values, lengths, kind, max_lag=None, chunk=16, workers=None):
     for start in range(0, n_series, chunk):
         rows = order[start:start + chunk]
         width = int(lengths[rows].max())
-        block = np.nan_to_num(values[rows, :width])
-        lags = min(max_lag, width)
-        products = _autocorrelation_sums(block, lags, workers)
-        means = np.full((len(rows), lags), np.nan)
-        _origin_means(block, lengths[rows], products, kind == "msd", means)
-        out[rows, :lags] = means
+        block = np.nan_to_num(values[rows, :width], copy=False)  # a copy already: the rows are picked
+        products = _autocorrelation_sums(block, min(max_lag, width), workers)
+        _origin_means(block, lengths[rows], products, kind == "msd", out, rows)
     return out
 
 
 @njit(cache=True)
-def _origin_means(values, lengths, products, msd, out):
-    """Divide each series' lag sums by its number of time origins, N - τ, in place in ``out``;
-    for the MSD first Σ_{i<N-τ} a_i² + Σ_{i≥τ} a_i² - 2 Σ a_i a_{i+τ}, each over the
-    series' own N (one pass, where NumPy took six over the whole block)."""
+def _origin_means(values, lengths, products, msd, out, rows):
+    """Divide each series' lag sums by its number of time origins, N - τ, into row
+    ``rows[s]`` of ``out`` (whose entries past the lags given stay as they are); for the MSD
+    first Σ_{i<N-τ} a_i² + Σ_{i≥τ} a_i² - 2 Σ a_i a_{i+τ}, each over the series' own N (one
+    pass, where NumPy took six over the whole block)."""
     cumulative = np.zeros(values.shape[1] + 1)
     for s in range(values.shape[0]):
         n = lengths[s]
         if msd:
             for i in range(values.shape[1]):
                 cumulative[i + 1] = cumulative[i] + values[s, i] * values[s, i]
-        for lag in range(out.shape[1]):
+        for lag in range(products.shape[1]):
             origins = n - lag
             if origins <= 0:
-                out[s, lag] = np.nan
+                out[rows[s], lag] = np.nan
                 continue
             total = products[s, lag]
             if msd:
                 # round-off can leave tiny negatives at short lags
                 total = max(cumulative[origins] + cumulative[n] - cumulative[lag] - 2.0 * total, 0.0)
-            out[s, lag] = total / origins
+            out[rows[s], lag] = total / origins
 
 
 def ensemble_mean(per_series_values):

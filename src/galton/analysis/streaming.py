@@ -23,7 +23,9 @@ class HistoryLags:
     sample interval, of the drops that exited, gathered from batches in any order."""
 
     def __init__(self):
-        self._batches = {}  # first drop -> (drop ids, lengths, msd, vacf)
+        self._batches = {}  # first drop -> (drop ids, lengths, x, v_x) of its exited drops
+        self._done = {}  # first drop -> (msd, vacf), once computed
+        self._worker = None
         self._lock = threading.Lock()
 
     def add(self, first_drop, x, vx, n_samples, exited):
@@ -49,6 +51,7 @@ class HistoryLags:
                 np.asarray(vx)[exited, :width].astype(np.float32))
         with self._lock:
             self._batches[int(first_drop)] = kept
+            self._done.pop(int(first_drop), None)
 
     def add_batch(self, batch):
         """Add a batch dataset as :func:`galton.dem.runner.run_dem` hands it over."""
@@ -71,22 +74,47 @@ class HistoryLags:
             part = part.isel(sample=slice(0, max(longest, 1))).load()
             self.add(start, part.x.values, part.vx.values, part.n_samples.values, part.exited.values)
 
+    def start(self):
+        """Begin computing the batches' lag functions in a thread (the transforms release the
+        GIL), so that the command's other work, its tables, runs beside them; :meth:`gathered`
+        then waits for them."""
+        self._worker = threading.Thread(target=self._compute_all, name="lag sums", daemon=True)
+        self._worker.start()
+
+    def _compute_all(self):
+        with self._lock:
+            keys = sorted(self._batches)
+        for key in keys:
+            self._lags_of(key)
+
+    def _lags_of(self, key):
+        """(msd, vacf) of one batch, computed once (the thread of :meth:`start` or the caller)."""
+        with self._lock:
+            if key in self._done:
+                return self._done[key]
+            _, lengths, x, vx = self._batches[key]
+        recorded = np.arange(x.shape[1]) < lengths[:, None]
+        result = tuple(per_series(np.where(recorded, values.astype(np.float64), 0.0), lengths, kind, workers=-1)
+                       for values, kind in ((x, "msd"), (vx, "acf")))  # zeros past each end
+        with self._lock:
+            return self._done.setdefault(key, result)
+
     def gathered(self):
         """(drop ids, lengths, msd, vacf) of every exited drop added, in drop order; the lag
         arrays are NaN-padded to the longest."""
+        if self._worker is not None:
+            self._worker.join()
         with self._lock:
-            entries = [self._batches[key] for key in sorted(self._batches)]
-        ids = np.concatenate([entry[0] for entry in entries]) if entries else np.zeros(0, np.int64)
-        lengths = np.concatenate([entry[1] for entry in entries]) if entries else np.zeros(0, np.int64)
-        width = max((entry[2].shape[1] for entry in entries), default=0)
-        msd, vacf = np.empty((len(ids), width)), np.empty((len(ids), width))
+            keys = sorted(self._batches)
+        entries = [(self._batches[key], self._lags_of(key)) for key in keys]
+        ids = np.concatenate([kept[0] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
+        lengths = np.concatenate([kept[1] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
+        width = max((kept[2].shape[1] for kept, _ in entries), default=0)
+        msd, vacf = np.full((len(ids), width), np.nan), np.full((len(ids), width), np.nan)
         row = 0
-        for _, entry_lengths, x, vx in entries:
-            rows = slice(row, row + len(entry_lengths))
-            recorded = np.arange(x.shape[1]) < entry_lengths[:, None]
-            for values, kind, out in ((x, "msd", msd), (vx, "acf", vacf)):
-                series = np.where(recorded, values, np.nan).astype(float)
-                out[rows, :series.shape[1]] = per_series(series, entry_lengths, kind, workers=-1)
-                out[rows, series.shape[1]:] = np.nan
-            row += len(entry_lengths)
+        for kept, (batch_msd, batch_vacf) in entries:
+            rows = slice(row, row + len(kept[1]))
+            msd[rows, :batch_msd.shape[1]] = batch_msd
+            vacf[rows, :batch_vacf.shape[1]] = batch_vacf
+            row += len(kept[1])
         return ids, lengths, msd, vacf

@@ -9,16 +9,13 @@ facts come from the dataset's attributes (``height_m``, ``in_plane_gravity_m_s2`
 import numpy as np
 
 from ..errors import ConfigError
+from ..resources import check_bin_width
 from ..map.model import REGIMES, diffusive_bound
 from .diffusion import msd_diffusion, msd_from_lags, vacf_from_lags
 from .streaming import HistoryLags
 from .dispersion import dispersion_per_height, radial_dispersion, variance_diffusion
 from .distribution import exit_distribution
 from .velocities import drop_velocities, free_fall_bounds, mean_with_interval
-
-
-#: Most bins an exit histogram may have.
-MAX_BINS = 100_000
 
 
 def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", residence_time=None, bin_width=None,
@@ -56,14 +53,6 @@ def analyze(ds, fit_window=None, vacf_cutoff=None, convention="standard", reside
     if model == "map":
         return _analyze_map(ds, fit_window, convention, residence_time, bin_width)
     raise ValueError(f"not a galton ensemble (attribute model = {model!r})")
-
-
-def check_bin_width(bin_width, span, what):
-    """Refuse a histogram bin width (m) that cuts ``span`` (m) into more than
-    :data:`MAX_BINS` bins; ``what`` names the span in the message."""
-    if bin_width is not None and span / bin_width > MAX_BINS:
-        raise ConfigError("--bin-width", f"{bin_width:g} m", f"{span / bin_width:.3g} bins over {what}; "
-                          f"at most {MAX_BINS}")
 
 
 def _distribution_summary(displacement, bin_width, ds):

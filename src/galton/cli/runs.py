@@ -167,7 +167,7 @@ def cmd_run(args):
     analysis = analysis_options(args)
     if args.batch_size < 1:
         raise ConfigError("--batch-size", args.batch_size, "must be positive")
-    from ..analysis.summary import check_bin_width
+    from ..resources import check_bin_width
     from ..dem.runner import check_ensemble_memory
 
     # a DEM drop exits between the walls: refused before the run, not after it
@@ -269,6 +269,7 @@ def _dem_run(config, args, analysis, out, client=None):
     except RunInterrupted as stop:
         sys.stderr.write(f"galton: {stop}\n")
         return 130
+    lags.start()  # beside the tables
     try:
         report.write_tables(ds, out, config.board)
         summary = report.analyze_run(ds, out, config.board, lags=lags, **analysis)
