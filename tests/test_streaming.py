@@ -101,3 +101,20 @@ def test_help_loads_no_numerical_library():
             "print(sorted(m for m in ('numpy', 'numba', 'pint', 'xarray', 'scipy', 'matplotlib') if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert done.stdout.strip() == "[]"
+
+
+def test_convergence_subsets_take_rows_of_one_reading(board, tmp_path):
+    from galton.studies.convergence import convergence, ergodicity_of_run, history_lags
+
+    ds = run_dem(board, drops=120, seed=3, batch_size=12, store=tmp_path / "e.zarr")
+    lags = history_lags(ds)
+    shared = convergence(ds, lags=lags)
+    order = np.flatnonzero(ds.exited.values)
+    for n in shared.drops.values:
+        fresh, _ = analyze(ds.isel(drop_id=order[:n]))  # a subset analysed on its own, as before
+        for name, key in (("D_msd", "D_msd_m2_s"), ("D_vacf", "D_vacf_m2_s")):
+            assert float(shared[name].sel(drops=n)) == pytest.approx(fresh[key], rel=1e-10), (name, n)
+    with_lags, without = ergodicity_of_run(ds, lags=lags), ergodicity_of_run(ds)
+    assert with_lags.ratio == pytest.approx(without.ratio, rel=1e-10)
+    with pytest.raises(ValueError, match="did not exit"):
+        lags.subset(np.flatnonzero(~ds.exited.values)[:1])

@@ -38,6 +38,9 @@ def main(argv=None):
     # Zarr's event-loop thread may still hold the interrupted read or write, which the
     # interpreter's shutdown would only turn into tracebacks; after a run, that shutdown
     # (Zarr's loop, Numba's and Dask's thread pools) took 0.7 s of the user's wait here.
+    # A profiler or a coverage tracer writes its report at the interpreter's exit: let it.
+    if status != INTERRUPTED and (sys.getprofile() is not None or sys.gettrace() is not None):
+        return status
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)

@@ -232,7 +232,7 @@ class ErgodicityResult:
     ratio_stderr: float
 
 
-def ergodicity(positions, dt=1.0, fit_window=None, convention="standard", seed=0):
+def ergodicity(positions, dt=1.0, fit_window=None, convention="standard", seed=0, time_averaged=None):
     """The ergodicity test: D from time-origin-averaged MSDs against D from the ensemble MSD
     from release, fitted over the same lag window.
 
@@ -242,6 +242,8 @@ def ergodicity(positions, dt=1.0, fit_window=None, convention="standard", seed=0
         x of each trajectory at a fixed interval (m); NaN pads ended trajectories.
     dt, fit_window, convention, seed
         As for :func:`msd_diffusion`.
+    time_averaged : MsdResult, optional
+        :func:`msd_diffusion` of ``positions`` with these options, when already computed.
 
     Returns
     -------
@@ -255,7 +257,8 @@ def ergodicity(positions, dt=1.0, fit_window=None, convention="standard", seed=0
     >>> bool(abs(r.ratio - 1) < 3 * r.ratio_stderr)
     True
     """
-    time_averaged = msd_diffusion(positions, dt, fit_window, convention, seed=seed)
+    if time_averaged is None:
+        time_averaged = msd_diffusion(positions, dt, fit_window, convention, seed=seed)
     values, _ = as_padded(positions)
     values = values[:, : len(time_averaged.lag)]
     squared = (values - values[:, :1]) ** 2

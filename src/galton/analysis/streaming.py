@@ -24,7 +24,9 @@ class HistoryLags:
 
     def __init__(self):
         self._batches = {}  # first drop -> (drop ids, lengths, x, v_x) of its exited drops
+        self._spans = {}  # first drop -> drops of the batch, exited or not
         self._done = {}  # first drop -> (msd, vacf), once computed
+        self._gathered = None  # what gathered() last returned, until a batch is added
         self._worker = None
         self._lock = threading.Lock()
 
@@ -51,7 +53,9 @@ class HistoryLags:
                 np.asarray(vx)[exited, :width].astype(np.float32))
         with self._lock:
             self._batches[int(first_drop)] = kept
+            self._spans[int(first_drop)] = len(exited)
             self._done.pop(int(first_drop), None)
+            self._gathered = None
 
     def add_batch(self, batch):
         """Add a batch dataset as :func:`galton.dem.runner.run_dem` hands it over."""
@@ -65,14 +69,31 @@ class HistoryLags:
         chunks = ds.x.chunks
         batch = chunks[0][0] if chunks else READ_BATCH
         with self._lock:
-            seen = set(self._batches)
+            spans = dict(self._spans)
         for start in range(0, size, batch):
-            if start in seen:
+            stop = min(size, start + batch)
+            if any(first <= start and stop <= first + count for first, count in spans.items()):
                 continue
             part = ds[["x", "vx", "n_samples", "exited"]].isel(drop_id=slice(start, min(size, start + batch)))
             longest = int(part.n_samples.max()) if part.sizes["drop_id"] else 0
             part = part.isel(sample=slice(0, max(longest, 1))).load()
             self.add(start, part.x.values, part.vx.values, part.n_samples.values, part.exited.values)
+
+    def subset(self, positions):
+        """The lag functions of the exited drops at ``positions`` (indices into this
+        ensemble, in the order given), as those of an ensemble of just those drops (an
+        ``isel`` of it): nothing is computed again."""
+        ids, lengths, msd, vacf = self.gathered()
+        row_of = {int(drop): row for row, drop in enumerate(ids)}
+        rows = np.array([row_of[int(p)] for p in positions if int(p) in row_of], dtype=np.int64)
+        if len(rows) != len(positions):
+            raise ValueError("a subset holds drops that did not exit or were not added")
+        part = HistoryLags()
+        width = int(lengths[rows].max(initial=1)) if len(rows) else 1
+        part._batches[0] = (np.arange(len(rows)), lengths[rows], None, None)
+        part._spans[0] = len(rows)
+        part._done[0] = (msd[rows, :width], vacf[rows, :width])
+        return part
 
     def start(self):
         """Begin computing the batches' lag functions in a thread (the transforms release the
@@ -105,11 +126,13 @@ class HistoryLags:
         if self._worker is not None:
             self._worker.join()
         with self._lock:
+            if self._gathered is not None:
+                return self._gathered
             keys = sorted(self._batches)
         entries = [(self._batches[key], self._lags_of(key)) for key in keys]
         ids = np.concatenate([kept[0] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
         lengths = np.concatenate([kept[1] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
-        width = max((kept[2].shape[1] for kept, _ in entries), default=0)
+        width = max((lags[0].shape[1] for _, lags in entries), default=0)
         msd, vacf = np.full((len(ids), width), np.nan), np.full((len(ids), width), np.nan)
         row = 0
         for kept, (batch_msd, batch_vacf) in entries:
@@ -117,4 +140,6 @@ class HistoryLags:
             msd[rows, :batch_msd.shape[1]] = batch_msd
             vacf[rows, :batch_vacf.shape[1]] = batch_vacf
             row += len(kept[1])
-        return ids, lengths, msd, vacf
+        with self._lock:
+            self._gathered = (ids, lengths, msd, vacf)
+        return self._gathered

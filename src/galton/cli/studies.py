@@ -131,14 +131,15 @@ def cmd_study_height(args):
 
 def cmd_study_convergence(args):
     from .. import report
-    from ..studies.convergence import convergence, ergodicity_of_run
+    from ..studies.convergence import convergence, ergodicity_of_run, history_lags
 
     folder = Path(args.run_dir)
     ds = open_run(folder)
     with locked_folder(args.out or f"out/convergence-{folder.name}", "convergence") as out:
         try:
-            study = convergence(ds, args.seed)
-            ergodic = ergodicity_of_run(ds, args.seed)
+            lags = history_lags(ds)  # read once, for every subset and the ergodicity test
+            study = convergence(ds, args.seed, lags)
+            ergodic = ergodicity_of_run(ds, args.seed, lags)
         except ValueError as exc:
             raise ConfigError("RUN_DIR", str(folder), str(exc)) from None
         summary = report.write_convergence(study, ergodic, out, folder)

@@ -139,9 +139,8 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
     """
     initial = np.ascontiguousarray(initial, dtype=float).reshape(-1, len(STATE))
     geometry, material, surface, exit_y = kernel_arguments(board, params, gravity)
-    limit = params.time_limit if time_limit is None else time_limit
-    max_steps = int(np.ceil(limit / params.time_step - 1e-9))
-    max_samples = max_steps // params.steps_per_sample + 1 if histories else 1
+    max_steps, max_samples = _lengths(params, time_limit)
+    max_samples = max_samples if histories else 1
     n = len(initial)
     shape = (n, max_samples, len(STATE))
     out = {
@@ -254,6 +253,13 @@ class RunInterrupted(Exception):
                          "run the same command again with --resume to complete it")
 
 
+def _lengths(params, time_limit=None):
+    """(most steps, most history samples) of a drop under ``time_limit`` (default the params')."""
+    limit = params.time_limit if time_limit is None else time_limit
+    max_steps = int(np.ceil(limit / params.time_step - 1e-9))
+    return max_steps, max_steps // params.steps_per_sample + 1
+
+
 class HistoryBuffers:
     """History arrays handed out in turn, so that a run's batches reuse two of them: a batch's
     histories are a fresh 54 MB array on njit-90, and the operating system's zeroing of its
@@ -288,7 +294,7 @@ def compute_batch(board, params, release, seed, start, stop, histories=True, buf
     initial = initial_states(board, release, seed, start, stop - start)
     history = None
     if buffers is not None and histories:
-        history = buffers.next((stop - start, params.max_samples, len(STATE)))
+        history = buffers.next((stop - start, _lengths(params)[1], len(STATE)))
     started = time.perf_counter()
     result = simulate(board, params, initial, histories=histories, history=history)
     return _batch_dataset(board, params, start, initial, result, time.perf_counter() - started)

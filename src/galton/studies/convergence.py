@@ -7,6 +7,8 @@ import xarray as xr
 from scipy import stats
 
 from ..analysis import analyze, ergodicity
+from ..analysis.diffusion import msd_from_lags
+from ..analysis.streaming import HistoryLags
 
 #: Bootstrap resamples of σ and of the mean residence time at each subset size.
 BOOTSTRAP = 1000
@@ -51,7 +53,17 @@ def _sigma(x, axis=-1):
     return np.std(x, ddof=1, axis=axis)
 
 
-def convergence(ds, seed=0):
+def history_lags(ds):
+    """The lag functions of a DEM run's histories (:class:`HistoryLags`), read once for
+    every subset and the ergodicity test; None for a map run or one without histories."""
+    if ds.attrs["model"] != "dem" or "x" not in ds:
+        return None
+    lags = HistoryLags()
+    lags.complete(ds)
+    return lags
+
+
+def convergence(ds, seed=0, lags=None):
     """Every quantity the run supports on its first n drops, for nested n.
 
     Parameters
@@ -60,6 +72,8 @@ def convergence(ds, seed=0):
         A finished DEM or map ensemble.
     seed : int
         Seed of the bootstraps.
+    lags : HistoryLags, optional
+        From :func:`history_lags` (default: read here); each subset takes its drops' rows.
 
     Returns
     -------
@@ -77,9 +91,10 @@ def convergence(ds, seed=0):
     if len(order) < 10:
         raise ValueError(f"a convergence study needs at least 10 exited drops ({len(order)})")
     sizes = subset_sizes(len(order))
+    lags = history_lags(ds) if lags is None else lags
     table = {}
     for n in sizes:
-        summary, _ = analyze(ds.isel(drop_id=order[:n]))
+        summary, _ = analyze(ds.isel(drop_id=order[:n]), lags=None if lags is None else lags.subset(order[:n]))
         for name, (key, error_key, _) in ROUTES.items():
             value = summary.get(key)
             if value is None:
@@ -110,10 +125,16 @@ def convergence(ds, seed=0):
                       attrs={"model": model, "seed": seed, "total_drops": total})
 
 
-def ergodicity_of_run(ds, seed=0):
+def ergodicity_of_run(ds, seed=0, lags=None):
     """The ergodicity test (:func:`galton.analysis.ergodicity`) on a DEM run's exited drops'
-    x histories; None for a run without histories."""
+    x histories (their time-averaged MSDs from ``lags``, :func:`history_lags`, when given);
+    None for a run without histories."""
     if ds.attrs["model"] != "dem" or "x" not in ds:
         return None
     exited = ds.exited.values.astype(bool)
-    return ergodicity(ds.x.values[exited], float(ds.attrs["sample_interval_s"]), seed=seed)
+    dt = float(ds.attrs["sample_interval_s"])
+    time_averaged = None
+    if lags is not None:
+        _, lengths, msd, _ = lags.gathered()
+        time_averaged = msd_from_lags(msd, lengths, dt, seed=seed)
+    return ergodicity(ds.x.values[exited], dt, seed=seed, time_averaged=time_averaged)
