@@ -175,37 +175,21 @@ def layout(board, size, release_height=0.0):
 
 
 def background(board, frame_layout):
-    """The frame's still part (pins, walls, the exit line, the histogram's axis) as an RGB
-    array (height, width, 3), drawn once by matplotlib."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """The frame's still part (pins, walls, the slots' dividers) as an RGB array
+    (height, width, 3), drawn once (by :func:`galton.plot.still_image`)."""
+    from .plot import still_image
 
     lay = frame_layout
-    fig = Figure(figsize=(lay.width / 100, lay.height / 100), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_axes((0, 0, 1, 1))
-    ax.set_xlim(0, lay.width)
-    ax.set_ylim(lay.height, 0)
-    ax.axis("off")
-    fig.patch.set_facecolor(np.array(BACKGROUND) / 255)
     pins = board.pin_positions()
     px, py = lay.pixels(pins[:, 1], pins[:, 2])
     radius = max(0.5 * board.pin_diameter * lay.scale, 0.8)
-    from matplotlib.collections import EllipseCollection
-
-    ax.add_collection(EllipseCollection(np.full(len(px), 2 * radius), np.full(len(px), 2 * radius), 0.0, units="xy",
-                                        offsets=np.column_stack([px, py]), offset_transform=ax.transData,
-                                        facecolors=np.array(PIN) / 255, edgecolors="none"))
     wall_x, _ = lay.pixels(np.array([0.0, board.width]), np.zeros(2))
-    _, (y_top, y_exit) = lay.pixels(np.zeros(2), np.array([lay.top_y, -board.height - board.contact_distance]))
-    for x in wall_x:
-        ax.plot([x, x], [y_top, lay.histogram_bottom], color=np.array(WALL) / 255, lw=1.5)
-    ax.plot([wall_x[0], wall_x[1]], [lay.histogram_bottom, lay.histogram_bottom], color=np.array(WALL) / 255, lw=1)
+    _, y_top = lay.pixels(0.0, lay.top_y)
+    bottom = lay.histogram_bottom
+    lines = [(x, y_top, x, bottom, 1.5) for x in wall_x] + [(wall_x[0], bottom, wall_x[1], bottom, 1.0)]
     bin_x, _ = lay.pixels(lay.bins, np.zeros(len(lay.bins)))
-    for x in bin_x[(bin_x > wall_x[0]) & (bin_x < wall_x[1])]:  # the slots' dividers
-        ax.plot([x, x], [lay.histogram_bottom - 6, lay.histogram_bottom], color=np.array(WALL) / 255, lw=0.6)
-    fig.canvas.draw()
-    return np.ascontiguousarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3])
+    lines += [(x, bottom - 6, x, bottom, 0.6) for x in bin_x[(bin_x > wall_x[0]) & (bin_x < wall_x[1])]]
+    return still_image((lay.width, lay.height), np.column_stack([px, py]), radius, lines, BACKGROUND, PIN, WALL)
 
 
 @njit(cache=True)

@@ -27,6 +27,30 @@ def save(ax, path):
         ax.figure.savefig(temporary, dpi=100)
 
 
+def still_image(size, centres, radius, lines, background, disc_colour, line_colour):
+    """An RGB array (height, width, 3) uint8 of discs of ``radius`` at ``centres`` ((n, 2)
+    pixel coordinates, origin top left) and of ``lines`` ((x0, y0, x1, y1, width) in pixels)
+    on ``background``: the still part of an animation's frame. Colours are RGB 0-255."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    width, height = size
+    fig = Figure(figsize=(width / 100, height / 100), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.set_xlim(0, width)
+    ax.set_ylim(height, 0)
+    ax.axis("off")
+    fig.patch.set_facecolor(np.array(background) / 255)
+    diameters = np.full(len(centres), 2 * radius)
+    ax.add_collection(EllipseCollection(diameters, diameters, 0.0, units="xy", offsets=centres,
+                                        offset_transform=ax.transData, facecolors=np.array(disc_colour) / 255,
+                                        edgecolors="none"))
+    for x0, y0, x1, y1, line_width in lines:
+        ax.plot([x0, x1], [y0, y1], color=np.array(line_colour) / 255, lw=line_width)
+    fig.canvas.draw()
+    return np.ascontiguousarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3])
+
+
 def plot_pins(board, ax=None, x_range=None, y_range=None):
     """Draw the pins (circles of the pin diameter) within an optional window (m)."""
     ax = ax or new_axes()
