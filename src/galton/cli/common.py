@@ -35,16 +35,19 @@ class Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr and exit status 2."""
 
     def error(self, message):
+        """One line on stderr and exit status 2 (argparse's own prints the usage first)."""
         sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
         sys.exit(2)
 
 
 def add_source(parser):
+    """The CONFIG argument and the --preset option every run command takes."""
     parser.add_argument("config", nargs="?", help="a TOML config file (see `galton preset njit-90`)")
     parser.add_argument("--preset", choices=PRESETS, help="a built-in board (default njit-90)")
 
 
 def config_source(args):
+    """The config file or preset the command line names (None: the default preset)."""
     if args.config and args.preset:
         raise ConfigError("config", args.config, "give a config file or --preset, not both")
     return args.config or args.preset
@@ -67,12 +70,15 @@ def sweep_values(text, key="--sweep"):
 
 
 def open_run(folder):
+    """The finished run in ``folder``, checked sound (see :func:`galton.io.open_finished_run`)."""
     from ..io import open_finished_run
 
     return open_finished_run(folder)
 
 
 def analysis_options(args, rows=False):
+    """The analysis options of the command line as :func:`galton.analysis.analyze` takes them
+    (SI; the fit window in rows for a map run, ``rows=True``)."""
     unit = None if rows else "time"
     options = {"fit_window": window_option(getattr(args, "fit_window", None), "--fit-window", unit),
                "convention": getattr(args, "convention", "standard"),
@@ -98,6 +104,7 @@ def positive_option(key, text, kind):
 
 
 def window_option(text, key, kind_unit):
+    """START:END as two numbers: quantities of ``kind_unit`` in SI, or rows (``kind_unit`` None)."""
     if text is None:
         return None
     parts = text.split(":")
@@ -147,6 +154,7 @@ def check_device_here(args, device, key):
 
 
 def add_cluster_options(p):
+    """--scheduler and --workers: where a command's ensembles run (see :mod:`galton.cluster`)."""
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing dask.distributed cluster, e.g. "
                    "tcp://head:8786 (workers need galton installed, no shared storage: this process writes)")
     p.add_argument("--workers", type=int, metavar="N", help="start a local Dask cluster of N worker processes for "
@@ -154,6 +162,7 @@ def add_cluster_options(p):
 
 
 def add_analysis_options(parser):
+    """The options of the analyses: fit window, VACF cutoff, convention, bin width."""
     parser.add_argument("--fit-window", metavar="START:END",
                         help="MSD fit window with units (DEM, e.g. 0.5s:2s) or in rows (map, e.g. 20:50); "
                         "default 20%%-50%% of the median trajectory duration")
