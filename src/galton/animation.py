@@ -166,12 +166,15 @@ def layout(board, size, release_height=0.0):
     scale = min((height - band - 30) / span_y, (width - text - 20) / board.width)
     left = 0.5 * (width - text - board.width * scale) + 10
     top = 15.0
-    shift = ((board.rows - 1) % 2) * board.row_offset * board.pin_pitch
-    first = board.centre_x + shift - 0.5 * board.pin_pitch
-    first -= np.ceil(first / board.pin_pitch) * board.pin_pitch
-    bins = np.arange(first, board.width + board.pin_pitch, board.pin_pitch)
     histogram_top = int(top + span_y * scale) + 8
-    return Layout(width, height, scale, left, top, top_y, bins, histogram_top, height - 22)
+    return Layout(width, height, scale, left, top, top_y, board.slot_edges(), histogram_top, height - 22)
+
+
+def slot_of(edges, x):
+    """The slot (bin index) of each exit ``x`` (m) between ``edges``; -1 for none (NaN: never
+    left, or beyond the edges)."""
+    index = np.searchsorted(edges, np.nan_to_num(np.asarray(x, dtype=float), nan=-np.inf)) - 1
+    return np.where((index >= 0) & (index < len(edges) - 1), index, -1)
 
 
 def background(board, frame_layout):
@@ -220,16 +223,17 @@ class Renderer:
         self.layout = layout(board, size, max(release_height, 0.0))
         self.still = background(board, self.layout)
         self.ball_radius = max(0.5 * board.particle_diameter * self.layout.scale, 2.2)  # a disc, not a cross
-        self.exit_bin = np.searchsorted(self.layout.bins, tracks.exit_x) - 1
+        self.exit_bin = slot_of(self.layout.bins, tracks.exit_x)
         self.exit_time = plan.release + tracks.durations
         self.title = title
         self._font = None
+        # The bars' scale: the tallest bin of the final histogram fills the band.
+        self.tallest = max(int(self.counts(np.inf).max(initial=0)), 1)
 
     def counts(self, t):
         """Drops in each bin by simulated time ``t``."""
-        done = (self.exit_time <= t) & np.isfinite(self.tracks.exit_x)
-        bins = self.exit_bin[done]
-        return np.bincount(bins[(bins >= 0) & (bins < len(self.layout.bins) - 1)], minlength=len(self.layout.bins) - 1)
+        bins = self.exit_bin[self.exit_time <= t]
+        return np.bincount(bins[bins >= 0], minlength=len(self.layout.bins) - 1)
 
     def frame(self, k):
         """Frame ``k`` as an RGB uint8 array."""
@@ -245,21 +249,13 @@ class Renderer:
     def _draw_histogram(self, image, counts):
         lay = self.layout
         top, bottom = lay.histogram_top, lay.histogram_bottom
-        most = max(int(counts.max(initial=0)), 1)
-        # a fixed scale once the tallest bin would overflow: the final histogram fits
-        full = max(most, self._final_most())
         edges, _ = lay.pixels(lay.bins, np.zeros(len(lay.bins)))
         for b, count in enumerate(counts):
             if count == 0:
                 continue
             left, right = int(round(edges[b])) + 1, int(round(edges[b + 1]))
-            rise = int(round((bottom - top - 4) * count / full))
+            rise = int(round((bottom - top - 4) * count / self.tallest))
             image[max(bottom - rise, top):bottom, max(left, 0):max(right, 0)] = BAR
-
-    def _final_most(self):
-        if not hasattr(self, "_most"):
-            self._most = int(self.counts(np.inf).max(initial=1))
-        return self._most
 
     def _draw_text(self, image, t):
         from PIL import Image, ImageDraw, ImageFont
@@ -345,19 +341,19 @@ def write_time_series(tracks, plan, board, path, step):
     times = np.arange(0.0, end + step, step)
     if len(times) > 20_000:
         raise ConfigError("--step", step, f"{len(times)} time steps; at most 20000")
-    folder.mkdir(parents=True, exist_ok=True)
     entries = []
     z = 0.5 * board.plate_gap
-    for k, t in enumerate(times):
-        x, y = tracks.at(t - plan.release)
-        on = np.isfinite(x)
-        points = np.column_stack([x[on], y[on], np.full(on.sum(), z)]) if on.any() else np.zeros((0, 3))
-        mesh = meshio.Mesh(points, [("vertex", np.arange(len(points)).reshape(-1, 1))],
-                           point_data={"drop": np.flatnonzero(on).astype(np.int32)})
-        name = f"{path.stem}_{k:05d}.vtu"
-        with atomic_output(folder / name) as temporary:
-            meshio.write(temporary, mesh, file_format="vtu", binary=True, compression="zlib")
-        entries.append(f'    <DataSet timestep="{t:.6g}" part="0" file="{folder.name}/{name}"/>')
+    with atomic_output(folder) as frames:  # the frames' folder appears whole, then the list of them
+        frames.mkdir()
+        for k, t in enumerate(times):
+            x, y = tracks.at(t - plan.release)
+            on = np.isfinite(x)
+            points = np.column_stack([x[on], y[on], np.full(on.sum(), z)])
+            mesh = meshio.Mesh(points, [("vertex", np.arange(len(points)).reshape(-1, 1))],
+                               point_data={"drop": np.flatnonzero(on).astype(np.int32)})
+            name = f"{path.stem}_{k:05d}.vtu"
+            meshio.write(frames / name, mesh, file_format="vtu", binary=True, compression="zlib")
+            entries.append(f'    <DataSet timestep="{t:.6g}" part="0" file="{folder.name}/{name}"/>')
     write_text_atomic(path, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
                       + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
     return len(times)

@@ -148,6 +148,14 @@ class Board:
                    for parity, (low, high) in enumerate((self.row_pin_range(0), self.row_pin_range(1)))]
         return per_row[0] * ((self.rows + 1) // 2) + per_row[1] * (self.rows // 2)
 
+    def slot_edges(self):
+        """Edges (x, m) of the slots under the last row, one pin pitch wide and centred on its
+        pins, as the bins of a real board, spanning the board."""
+        shift = ((self.rows - 1) % 2) * self.row_offset * self.pin_pitch
+        first = self.centre_x + shift - 0.5 * self.pin_pitch
+        first -= np.ceil(first / self.pin_pitch) * self.pin_pitch
+        return np.arange(first, self.width + self.pin_pitch, self.pin_pitch)
+
     def pin_positions(self):
         """Centres of all pins, the half pins on the walls (at x = 0 and x = width) included.
 

@@ -114,9 +114,9 @@ def is_consolidated(path):
 
 def _history_read_chunks(group):
     """Dask chunks for reading a DEM store: one batch's whole histories per chunk. A task
-    per stored chunk (a batch's drops x 1000 samples) costs more than the read (1500
-    histories: 2.8 s against 1.4 s here), and larger blocks make reading one drop (an
-    export, a figure) decompress many others. {} (the store's own chunks) for anything else."""
+    per stored chunk costs more than the read (1500 histories in chunks of 1000 samples:
+    2.8 s against 1.4 s here), and larger blocks make reading one drop (an export, a
+    figure) decompress many others. {} (the store's own chunks) for anything else."""
     try:
         history = group["x"]
     except Exception:  # no histories, or a damaged store: opened as it is, and judged by the caller

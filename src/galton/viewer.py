@@ -12,6 +12,8 @@ from importlib import resources
 
 import numpy as np
 
+from .animation import slot_of
+
 #: Samples per simulated second kept of a DEM drop's path (the screen's frame rate).
 SAMPLES_PER_SECOND = 60
 #: The page's length unit: positions are integers of this many metres.
@@ -44,17 +46,14 @@ def page_data(board, tracks, stagger):
         counts.append(len(index))
     durations = tracks.durations
     pins = board.pin_positions()
-    pitch = board.pin_pitch
-    shift = ((board.rows - 1) % 2) * board.row_offset * pitch
-    first = board.centre_x + shift - 0.5 * pitch
-    first -= np.ceil(first / pitch) * pitch
+    edges = board.slot_edges()
     return {
         "quantum_m": QUANTUM, "time_unit": tracks.time_unit, "interval": interval,
         "width_m": board.width, "exit_y_m": -board.height - board.contact_distance,
         "top_y_m": float(np.nanmax(tracks.y[:, 0])) + board.particle_diameter if len(tracks.lengths) else 0.01,
         "ball_diameter_m": board.particle_diameter, "pin_diameter_m": board.pin_diameter,
         "pins": _int16(pins[:, 1:].ravel()),
-        "bins_m": np.arange(first, board.width + pitch, pitch).tolist(),
+        "bins_m": edges.tolist(), "exit_slot": slot_of(edges, tracks.exit_x).tolist(),
         "stagger": float(stagger), "counts": counts, "durations": [float(d) for d in durations],
         "exit_x_m": [None if not np.isfinite(x) else float(x) for x in tracks.exit_x],
         "paths": _int16(np.concatenate([np.column_stack([x, y]).ravel() for x, y in zip(paths_x, paths_y)])

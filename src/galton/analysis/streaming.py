@@ -74,7 +74,7 @@ class HistoryLags:
             stop = min(size, start + batch)
             if any(first <= start and stop <= first + count for first, count in spans.items()):
                 continue
-            part = ds[["x", "vx", "n_samples", "exited"]].isel(drop_id=slice(start, min(size, start + batch)))
+            part = ds[["x", "vx", "n_samples", "exited"]].isel(drop_id=slice(start, stop))
             longest = int(part.n_samples.max()) if part.sizes["drop_id"] else 0
             part = part.isel(sample=slice(0, max(longest, 1))).load()
             self.add(start, part.x.values, part.vx.values, part.n_samples.values, part.exited.values)
@@ -89,7 +89,7 @@ class HistoryLags:
         if len(rows) != len(positions):
             raise ValueError("a subset holds drops that did not exit or were not added")
         part = HistoryLags()
-        width = int(lengths[rows].max(initial=1)) if len(rows) else 1
+        width = int(lengths[rows].max(initial=1))
         part._batches[0] = (np.arange(len(rows)), lengths[rows], None, None)
         part._spans[0] = len(rows)
         part._done[0] = (msd[rows, :width], vacf[rows, :width])

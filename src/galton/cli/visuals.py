@@ -26,7 +26,7 @@ def add_commands(commands):
     p.add_argument("--stagger", help="time between releases: DEM a time (default 0.05s), map rows (default 0.1)")
     p.add_argument("--speed", type=float, help="simulated time per second of video: DEM seconds (default 1, real "
                    "time; 0.25 is slowed 4x), map rows (default 20)")
-    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30; GIF 15)")
+    p.add_argument("--fps", type=float, help="frames per second (default 30; GIF and WebP 15)")
     p.add_argument("--size", default=None, metavar="WxH", help="frame size in pixels (default 1280x720; GIF and "
                    "WebP 640x360)")
     p.add_argument("--duration", type=float, help="seconds of video (default: until the last drop is out, plus 1 s)")
@@ -86,18 +86,18 @@ def cmd_animate(args):
         raise ConfigError("--out", str(out), f"the suffix chooses the format: one of {', '.join(ANIMATION_SUFFIXES)}")
     if args.drops < 1:
         raise ConfigError("--drops", args.drops, "must be positive")
+    if not out.parent.exists():
+        raise ConfigError("--out", str(out), "its folder does not exist")
     size = _size(args.size, suffix)
+    fps = args.fps if args.fps is not None else (30.0 if suffix in (".mp4", ".pvd") else 15.0)
     ds, board = _run_and_board(folder)
     dem = ds.attrs["model"] == "dem"
     stagger = _time_option("--stagger", args.stagger, dem, 0.05, 0.1)
-    fps = args.fps if args.fps != 30.0 or suffix in (".mp4", ".pvd") else 15.0
     from ..animation import Renderer, schedule, tracks_of, write_time_series, write_video
 
     tracks = tracks_of(ds, board, args.drops)
     speed = args.speed if args.speed is not None else (1.0 if dem else 20.0)
     plan = schedule(tracks, stagger, speed, fps, args.duration)
-    if not out.parent.exists():
-        raise ConfigError("--out", str(out), "its folder does not exist")
     if suffix == ".pvd":
         step = _time_option("--step", args.step, dem, 0.02, 1.0)
         if step <= 0:

@@ -327,8 +327,8 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         process writes the store. The ensemble is the same drop for drop.
     on_batch : callable, optional
         Called with each finished batch (an xarray.Dataset over its drops) while it is in
-        memory, once it is stored, in the writer thread (so alongside the kernel's next
-        batch): e.g. :meth:`galton.analysis.streaming.HistoryLags.add_batch`. Batches that
+        memory: with a store, once it is stored, in the writer thread (so alongside the
+        kernel's next batch); e.g. :meth:`galton.analysis.streaming.HistoryLags.add_batch`. Batches that
         a resume finds done are not handed over.
 
     Returns
