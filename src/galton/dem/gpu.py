@@ -13,9 +13,9 @@ ensembles agree statistically over a full one.
 """
 
 import numpy as np
-from numba import config, cuda, float64, int64, njit
+from numba import config, cuda, float64, njit
 
-from .kernel import N_SLOTS, simulate_drop
+from .kernel import N_COLUMNS, N_SLOTS, simulate_drop
 
 THREADS_PER_BLOCK = 64
 
@@ -36,12 +36,10 @@ def _simulate_drops_gpu(initial, geometry, material, surface, dt, steps_per_samp
     i = cuda.grid(1)
     if i >= initial.shape[0]:
         return
-    max_overlap = cuda.local.array(N_SLOTS, float64)
-    spring = cuda.local.array((N_SLOTS, 3), float64)
-    pin_id = cuda.local.array(2, int64)
+    contacts = cuda.local.array((N_SLOTS, N_COLUMNS), float64)
     n_steps, n_samples, n_pins, n_walls, out = simulate_drop(
         _host_view(initial[i]), _host_view(geometry), _host_view(material), _host_view(surface), dt, steps_per_sample,
-        max_steps, exit_y, True, hybrid, _host_view(history[i]), max_overlap, spring, pin_id,
+        max_steps, exit_y, True, hybrid, _host_view(history[i]), contacts,
         _host_view(final_state[i]))
     steps[i] = n_steps
     samples[i] = n_samples

@@ -19,13 +19,18 @@ from ..contact import hertz_viscoelastic, latching_spring, rolling_torque, sprin
 from .events import next_contact_time
 
 N_SLOTS = 6
+#: What a contact slot keeps while its contact lasts: δ_max (m), the tangential spring's
+#: three components (m), and which pin it touches (pin slots; -1 for none).
+CONTACT_COLUMNS = ("max_overlap", "spring_x", "spring_y", "spring_z", "pin")
+N_COLUMNS = len(CONTACT_COLUMNS)
 #: Contact laws, as the surface table codes them (column 4).
 LATCHING_SPRING, HERTZ_MINDLIN = 0.0, 1.0
-_PIN_ID_STRIDE = 1 << 32
+#: A pin's id is row * stride + k, a float (exact below 2**53).
+_PIN_ID_STRIDE = float(1 << 32)
 
 
 @njit(cache=True, inline="always")
-def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, max_overlap, spring, k1, surface, radius, inertia,
+def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, history, k1, surface, radius, inertia,
              dt, fx_sum, fy_sum, fz_sum, tx_sum, ty_sum, tz_sum):
     """Add the force and torque of one touching contact (overlap > 0) to the running sums;
     update its history in place. ``surface`` is the row of the slot's surface in the table
@@ -38,16 +43,16 @@ def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, max_overlap, spr
         # the obstacle is fixed: the overlap grows at minus the sphere's normal velocity
         normal = hertz_viscoelastic(overlap, -(vx * nx + vy * ny + vz * nz), surface[5], surface[7])
         k_t = surface[6] * math.sqrt(overlap)
-        max_overlap[slot] = max(max_overlap[slot], overlap)
+        history[slot, 0] = max(history[slot, 0], overlap)
     else:
-        normal, max_overlap[slot] = latching_spring(overlap, max_overlap[slot], k1, surface[0])
+        normal, history[slot, 0] = latching_spring(overlap, history[slot, 0], k1, surface[0])
         k_t = surface[1]
     # Contact point at -R n: its velocity is v + ω × (-R n).
     ux = vx - radius * (wy * nz - wz * ny)
     uy = vy - radius * (wz * nx - wx * nz)
     uz = vz - radius * (wx * ny - wy * nx)
-    fx, fy, fz, spring[slot, 0], spring[slot, 1], spring[slot, 2] = spring_slider(
-        spring[slot, 0], spring[slot, 1], spring[slot, 2], nx, ny, nz, ux, uy, uz, dt, k_t, mu, normal)
+    fx, fy, fz, history[slot, 1], history[slot, 2], history[slot, 3] = spring_slider(
+        history[slot, 1], history[slot, 2], history[slot, 3], nx, ny, nz, ux, uy, uz, dt, k_t, mu, normal)
     # Torque of the tangential force applied at -R n: (-R n) × F_t.
     tx = -radius * (ny * fz - nz * fy)
     ty = -radius * (nz * fx - nx * fz)
@@ -62,13 +67,13 @@ def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, max_overlap, spr
 
 
 @njit(cache=True, inline="always")
-def _release(slot, max_overlap, spring):
+def _release(slot, history):
     """Forget a contact's history once it has separated."""
-    if max_overlap[slot] > 0.0:
-        max_overlap[slot] = 0.0
-        spring[slot, 0] = 0.0
-        spring[slot, 1] = 0.0
-        spring[slot, 2] = 0.0
+    if history[slot, 0] > 0.0:
+        history[slot, 0] = 0.0
+        history[slot, 1] = 0.0
+        history[slot, 2] = 0.0
+        history[slot, 3] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -119,9 +124,134 @@ def _fly(steps, dt, x, y, z, vx, vy, vz, wx, wy, wz, ax, ay, az, history, sample
             vx + ax * t, vy + ay * t, vz + az * t, samples, until_sample)
 
 
+@njit(cache=True, inline="always")
+def surface_rows(surface):
+    """The first four rows of the surface table as a tuple of 8-tuples: read in the step
+    loop as values, with none of an array's reference counting."""
+    return ((surface[0, 0], surface[0, 1], surface[0, 2], surface[0, 3], surface[0, 4], surface[0, 5], surface[0, 6], surface[0, 7]),
+            (surface[1, 0], surface[1, 1], surface[1, 2], surface[1, 3], surface[1, 4], surface[1, 5], surface[1, 6], surface[1, 7]),
+            (surface[2, 0], surface[2, 1], surface[2, 2], surface[2, 3], surface[2, 4], surface[2, 5], surface[2, 6], surface[2, 7]),
+            (surface[3, 0], surface[3, 1], surface[3, 2], surface[3, 3], surface[3, 4], surface[3, 5], surface[3, 6], surface[3, 7]))
+
+
+@njit(cache=True, inline="always")
+def board_scalars(geometry):
+    """The geometry array (see :func:`simulate_drop`) as the tuple :func:`board_contacts`
+    reads: its values, typed, with the reciprocals it would otherwise divide by each step."""
+    row_spacing, pitch, reach = geometry[0], geometry[1], geometry[8]
+    return (row_spacing, pitch, geometry[2], int(geometry[3]), geometry[4], geometry[5], geometry[6], geometry[7],
+            reach, geometry[9], geometry[10], geometry[11], geometry[12], not math.isnan(geometry[13]), geometry[13],
+            int(geometry[14]), int(geometry[15]), 1.0 / row_spacing, 1.0 / pitch, reach * reach)
+
+
+@njit(cache=True, inline="always")
+def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, surface, inertia,
+                   dt, contacts):
+    """Gravity plus the forces and torques of every pin, plate and side wall the sphere
+    touches, at position (x, y, z) (m) with the half-step velocity (m/s, rad/s); each
+    touching contact's history (rows 0-5 of ``contacts``, see :data:`CONTACT_COLUMNS`) is
+    updated in place and each separated one forgotten. The one-ball kernel and the pour's
+    kernel (:mod:`galton.dem.pour_kernel`) both call it.
+
+    Parameters
+    ----------
+    board : tuple
+        :func:`board_scalars` of the kernel's geometry array (unpacked once per drop, not per step).
+    gravity_x, gravity_y, gravity_z : float
+        The weight m g in board coordinates (N).
+    k1 : float
+        Loading stiffness K1 (N/m).
+    surface : tuple
+        :func:`surface_rows` of the surface table (rows: pins, back plate, cover plate, walls).
+    inertia, dt : float
+        Moment of inertia (kg m²), time step (s).
+
+    Returns
+    -------
+    (fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pin_contacts, new_wall_contacts)
+        Force (N) and torque (N m); whether anything touches; the squared distance (m²)
+        to the nearest pin that could be near (the fixed step's contact-free bound); the
+        pin and wall contacts that began.
+    """
+    (row_spacing, pitch, row_offset, rows, centre_x, width, plate_gap, radius, reach, k_low_even, k_high_even,
+     k_low_odd, k_high_odd, spherical, pin_z, left_wall_pins, right_wall_pins, inverse_spacing, inverse_pitch,
+     reach2) = board
+    pin_contacts = 0
+    wall_contacts = 0
+    fx, fy, fz = gravity_x, gravity_y, gravity_z
+    tx = ty = tz = 0.0
+    above = int(math.floor(-y * inverse_spacing))
+    across = (x - centre_x) * inverse_pitch
+    # Squared distance to the nearest pin that could be near: rows other than these two
+    # are at least a row spacing away vertically.
+    above_y = -above * row_spacing
+    nearest2 = min(above_y + row_spacing - y, y - above_y + 2.0 * row_spacing) ** 2
+    in_contact = False
+    for row in range(above, above + 2):
+        slot = row & 1
+        touching = False
+        dy = y + row * row_spacing
+        row_nearest2 = dy * dy  # no pin of this row can be nearer than its line
+        if 0 <= row < rows:
+            shift = slot * row_offset
+            k = math.floor(across - shift + 0.5)  # nearest pin of the row, as a float
+            k_low, k_high = (k_low_odd, k_high_odd) if slot else (k_low_even, k_high_even)
+            candidate, lattice = True, True
+            if k_low <= k <= k_high:
+                pin_x = centre_x + (k + shift) * pitch
+            elif k < k_low and (left_wall_pins >> slot) & 1:  # the half pin on the left wall
+                pin_x, k, lattice = 0.0, k_low - 1.0, False
+            elif k > k_high and (right_wall_pins >> slot) & 1:
+                pin_x, k, lattice = width, k_high + 1.0, False
+            else:
+                candidate = False
+            if candidate:
+                dx = x - pin_x
+                dz = z - pin_z if spherical else 0.0
+                distance2 = dx * dx + dy * dy + dz * dz
+                if lattice:  # the row's nearest pin (a wall pin need not be: keep the row line)
+                    row_nearest2 = distance2
+                if distance2 < reach2:
+                    touching = True
+                    in_contact = True
+                    distance = math.sqrt(distance2)
+                    this_pin = row * _PIN_ID_STRIDE + k
+                    if contacts[slot, 4] != this_pin:
+                        _release(slot, contacts)
+                        contacts[slot, 4] = this_pin
+                        pin_contacts += 1
+                    fx, fy, fz, tx, ty, tz = _contact(
+                        slot, reach - distance, dx / distance, dy / distance, dz / distance, vx, vy, vz, wx, wy, wz,
+                        contacts, k1, surface[0], radius, inertia, dt, fx, fy, fz, tx, ty, tz)
+        if not touching:
+            contacts[slot, 4] = -1.0
+            _release(slot, contacts)
+        nearest2 = min(nearest2, row_nearest2)
+    # Plates (slots 2, 3: normals +z, -z) and side walls (4, 5: normals +x, -x); slot s
+    # reads surface row min(s - 1, 3): back plate, cover plate, walls.
+    for slot in range(2, N_SLOTS):
+        if slot == 2:
+            overlap, nx, nz = radius - z, 0.0, 1.0
+        elif slot == 3:
+            overlap, nx, nz = z + radius - plate_gap, 0.0, -1.0
+        elif slot == 4:
+            overlap, nx, nz = radius - x, 1.0, 0.0
+        else:
+            overlap, nx, nz = x + radius - width, -1.0, 0.0
+        if overlap > 0.0:
+            in_contact = True
+            if slot >= 4 and contacts[slot, 0] == 0.0:  # a wall contact begins
+                wall_contacts += 1
+            fx, fy, fz, tx, ty, tz = _contact(slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz, contacts, k1, surface[min(slot - 1, 3)], radius, inertia, dt,
+                                              fx, fy, fz, tx, ty, tz)
+        else:
+            _release(slot, contacts)
+    return fx, fy, fz, tx, ty, tz, in_contact, nearest2, pin_contacts, wall_contacts
+
+
 @njit(cache=True)
 def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
-                  hybrid, history, max_overlap, spring, pin_id, final):
+                  hybrid, history, contacts, final):
     """Integrate one drop from ``initial`` until it exits below ``exit_y`` or ``max_steps``.
 
     It allocates nothing (the caller hands it scratch and output arrays), so the CPU kernel
@@ -164,8 +294,8 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     history : ndarray, shape (max_samples, 9), float32
         Filled with the state at t = 0, s dt, 2 s dt, ... up to the end of the drop, NaN
         after it.
-    max_overlap, spring, pin_id : ndarray, shapes (6,), (6, 3) float, (2,) int64
-        Scratch: each contact slot's δ_max and tangential spring, the pin each pin slot touches.
+    contacts : ndarray, shape (6, 5)
+        Scratch: each contact slot's history (:data:`CONTACT_COLUMNS`).
     final : ndarray, shape (9,)
         Receives the final state.
 
@@ -174,24 +304,20 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     (int, int, int, int, bool)
         Steps taken, samples written, pin contacts, side-wall contacts, whether it exited.
     """
-    row_spacing, pitch, row_offset, rows, centre_x = (geometry[0], geometry[1], geometry[2], int(geometry[3]),
-                                                      geometry[4])
     width, plate_gap, radius, reach = geometry[5], geometry[6], geometry[7], geometry[8]
-    k_low_even, k_high_even, k_low_odd, k_high_odd = geometry[9], geometry[10], geometry[11], geometry[12]
-    spherical, pin_z = not math.isnan(geometry[13]), geometry[13]
-    left_wall_pins, right_wall_pins = int(geometry[14]), int(geometry[15])
+    board = board_scalars(geometry)
+    table = surface_rows(surface)
     mass, k1, inertia = material[0], material[1], material[2]
     gravity_x, gravity_y, gravity_z = mass * material[3], mass * material[4], mass * material[5]
-    inverse_spacing, inverse_pitch, reach2 = 1.0 / row_spacing, 1.0 / pitch, reach * reach
     half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
     gravity = math.sqrt(material[3] ** 2 + material[4] ** 2 + material[5] ** 2)
 
     x, y, z, vx, vy, vz, wx, wy, wz = (initial[0], initial[1], initial[2], initial[3], initial[4], initial[5],
                                        initial[6], initial[7], initial[8])
     for slot in range(N_SLOTS):
-        max_overlap[slot] = 0.0
-        spring[slot, 0] = spring[slot, 1] = spring[slot, 2] = 0.0
-    pin_id[0] = pin_id[1] = -1
+        for column in range(4):
+            contacts[slot, column] = 0.0
+        contacts[slot, 4] = -1.0
     max_samples = history.shape[0]
     samples = 0
     step = 0
@@ -229,75 +355,10 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 until_sample -= 1
                 continue
         # Forces at the new position, with the half-step velocity.
-        fx, fy, fz = gravity_x, gravity_y, gravity_z
-        tx = ty = tz = 0.0
-        above = int(math.floor(-y * inverse_spacing))
-        across = (x - centre_x) * inverse_pitch
-        # Squared distance to the nearest pin that could be near: rows other than these two
-        # are at least a row spacing away vertically.
-        above_y = -above * row_spacing
-        nearest2 = min(above_y + row_spacing - y, y - above_y + 2.0 * row_spacing) ** 2
-        in_contact = False
-        for row in range(above, above + 2):
-            slot = row & 1
-            touching = False
-            dy = y + row * row_spacing
-            row_nearest2 = dy * dy  # no pin of this row can be nearer than its line
-            if 0 <= row < rows:
-                shift = slot * row_offset
-                k = math.floor(across - shift + 0.5)  # nearest pin of the row, as a float
-                k_low, k_high = (k_low_odd, k_high_odd) if slot else (k_low_even, k_high_even)
-                candidate, lattice = True, True
-                if k_low <= k <= k_high:
-                    pin_x = centre_x + (k + shift) * pitch
-                elif k < k_low and (left_wall_pins >> slot) & 1:  # the half pin on the left wall
-                    pin_x, k, lattice = 0.0, k_low - 1.0, False
-                elif k > k_high and (right_wall_pins >> slot) & 1:
-                    pin_x, k, lattice = width, k_high + 1.0, False
-                else:
-                    candidate = False
-                if candidate:
-                    dx = x - pin_x
-                    dz = z - pin_z if spherical else 0.0
-                    distance2 = dx * dx + dy * dy + dz * dz
-                    if lattice:  # the row's nearest pin (a wall pin need not be: keep the row line)
-                        row_nearest2 = distance2
-                    if distance2 < reach2:
-                        touching = True
-                        in_contact = True
-                        distance = math.sqrt(distance2)
-                        this_pin = row * _PIN_ID_STRIDE + int(k)
-                        if pin_id[slot] != this_pin:
-                            _release(slot, max_overlap, spring)
-                            pin_id[slot] = this_pin
-                            pin_contacts += 1
-                        fx, fy, fz, tx, ty, tz = _contact(
-                            slot, reach - distance, dx / distance, dy / distance, dz / distance, vx, vy, vz, wx, wy, wz,
-                            max_overlap, spring, k1, surface[0], radius, inertia, dt, fx, fy, fz, tx, ty, tz)
-            if not touching:
-                pin_id[slot] = -1
-                _release(slot, max_overlap, spring)
-            nearest2 = min(nearest2, row_nearest2)
-        # Plates (slots 2, 3: normals +z, -z) and side walls (4, 5: normals +x, -x); slot s
-        # reads surface row min(s - 1, 3): back plate, cover plate, walls.
-        for slot in range(2, N_SLOTS):
-            if slot == 2:
-                overlap, nx, nz = radius - z, 0.0, 1.0
-            elif slot == 3:
-                overlap, nx, nz = z + radius - plate_gap, 0.0, -1.0
-            elif slot == 4:
-                overlap, nx, nz = radius - x, 1.0, 0.0
-            else:
-                overlap, nx, nz = x + radius - width, -1.0, 0.0
-            if overlap > 0.0:
-                in_contact = True
-                if slot >= 4 and max_overlap[slot] == 0.0:  # a wall contact begins
-                    wall_contacts += 1
-                fx, fy, fz, tx, ty, tz = _contact(slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz, max_overlap,
-                                                  spring, k1, surface[min(slot - 1, 3)], radius, inertia, dt,
-                                                  fx, fy, fz, tx, ty, tz)
-            else:
-                _release(slot, max_overlap, spring)
+        fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = board_contacts(
+            x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt, contacts)
+        pin_contacts += new_pins
+        wall_contacts += new_walls
         if skip_free_flight and not hybrid and not in_contact:
             free_steps = _contact_free_steps(math.sqrt(nearest2) - reach, x - radius, width - radius - x, z - radius,
                                              plate_gap - radius - z, vx, vy, vz, gravity, dt, max_steps)
@@ -335,10 +396,10 @@ def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, m
     its initial state alone, never on the thread or the batch that ran it.
     """
     for i in prange(initial.shape[0]):
-        max_overlap, spring, pin_id = np.empty(N_SLOTS), np.empty((N_SLOTS, 3)), np.empty(2, dtype=np.int64)
+        contacts = np.empty((N_SLOTS, N_COLUMNS))
         n_steps, n_samples, n_pins, n_walls, out = simulate_drop(initial[i], geometry, material, surface, dt,
                                                                  steps_per_sample, max_steps, exit_y, skip_free_flight,
-                                                                 hybrid, history[i], max_overlap, spring, pin_id,
+                                                                 hybrid, history[i], contacts,
                                                                  final_state[i])
         steps[i] = n_steps
         samples[i] = n_samples
