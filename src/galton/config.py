@@ -2,7 +2,9 @@
 
 A config is a TOML file with the sections ``[board]``, ``[release]``, ``[dem]``, ``[map]``
 and one per surface the sphere touches, ``[pins]``, ``[back_plate]``, ``[cover_plate]`` and
-``[walls]``, each with its material (see ``presets/njit-90.toml``). Missing keys take the
+``[walls]``, each with its material (see ``presets/njit-90.toml``); a pour (many balls at
+once) reads ``[pour]`` and the ball-ball material ``[balls]``, which the presets leave to
+their defaults (:mod:`galton.dem.pour`). Missing keys take the
 default preset's values; unknown keys are refused with the nearest known key suggested, and
 keys of earlier versions with what replaced them.
 """
@@ -16,7 +18,8 @@ from importlib import resources
 from pathlib import Path
 
 from .choices import DEFAULT_PRESET, DEVICES, INTEGRATORS, PRESETS
-from .dem.params import CONTACT_LAWS, SURFACES, DemParams, make_dem_params, make_surface
+from .dem.params import CONTACT_LAWS, SURFACES, DemParams, SurfaceMaterial, make_dem_params, make_surface
+from .dem.pour_params import BALL_ON_BALL, POUR_KEYS, PourParams, make_pour_params
 from .errors import ConfigError
 from .geometry import LATTICES, PIN_SHAPES, Board
 from .map.model import MapParams, check_kick
@@ -43,7 +46,8 @@ SCHEMA = {
     "map": {"drops": "int", "seed": "int", "c": "length"},
     **{surface: {"restitution": "float", "friction": "float", "tangential_restitution": "float",
                  "rolling_viscosity": "inverse_speed", "contact_law": ("choice", CONTACT_LAWS),
-                 "youngs_modulus": "pressure", "poisson_ratio": "float"} for surface in SURFACES},
+                 "youngs_modulus": "pressure", "poisson_ratio": "float"} for surface in (*SURFACES, "balls")},
+    "pour": POUR_KEYS,
 }
 
 #: Keys of earlier versions, refused with what replaced them.
@@ -70,6 +74,8 @@ class Config:
     map: MapParams
     dem_drops: int
     dem_seed: int
+    pour: PourParams = None
+    balls: SurfaceMaterial = BALL_ON_BALL
     settings: dict = field(default_factory=dict, compare=False, hash=False)
     name: str = ""
 
@@ -264,8 +270,13 @@ def build_config(settings, name=""):
                           **{k: v for k, v in dem_kwargs.items() if v is not None})
     map_params = MapParams(c=get("map", "c"), drops=get("map", "drops", 10000), seed=get("map", "seed", 0))
     check_kick(map_params.c, board)
+    ball_values = {k: _value(settings, "balls", k, positive=False) for k in SCHEMA["balls"]}
+    balls = make_surface("balls", **{**dataclasses.asdict(BALL_ON_BALL),
+                                     **{k: v for k, v in ball_values.items() if v is not None}})
+    pour = make_pour_params(board, dem, balls, **{k: v for k in POUR_KEYS
+                                                  if (v := _value(settings, "pour", k, positive=k not in ("sleep_distance", "release_speed", "release_offset"))) is not None})
     return Config(board=board, release=release, dem=dem, map=map_params,
-                  dem_drops=get("dem", "drops", 1500), dem_seed=get("dem", "seed", 0),
+                  dem_drops=get("dem", "drops", 1500), dem_seed=get("dem", "seed", 0), pour=pour, balls=balls,
                   settings=copy.deepcopy(settings), name=name)
 
 

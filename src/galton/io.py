@@ -418,6 +418,12 @@ def write_exit_csv(ds, path):
         np.savetxt(temporary, table, delimiter=",", header=",".join(columns), comments="", fmt=formats)
 
 
+def write_csv(path, table, header):
+    """A table of numbers as CSV (%.9g), atomically; ``header`` the comma-separated names."""
+    with atomic_output(path) as temporary:
+        np.savetxt(temporary, np.asarray(table, dtype=float), delimiter=",", header=header, comments="", fmt="%.9g")
+
+
 def write_pins_csv(board, path):
     """All pin centres: row, x (m), y (m)."""
     with atomic_output(path) as temporary:

@@ -433,3 +433,34 @@ def plot_map_calibration(sweep, result, axes=None):
     bottom.set_ylabel("(map - target) / error")
     bottom.set_xlabel("c (in)")
     return axes
+
+
+def plot_pour(ds, axes=None):
+    """A pour on two panels: the balls at rest in each bin, with the ideal board's binomial
+    counts and the exits' Gaussian; and the balls leaving the board per second, with the
+    set and the realised feed rate."""
+    from .analysis.pour import bin_counts, bin_edges_of, binomial_counts, feed_rate_realised, flux, gaussian_counts
+
+    if axes is None:
+        fig = Figure(figsize=(7.0, 6.8), dpi=100, layout="constrained")
+        axes = list(fig.subplots(2, 1))
+    edges = bin_edges_of(ds) * 100
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    counts = bin_counts(ds)
+    ax = axes[0]
+    ax.bar(centres, counts, width=np.diff(edges) * 0.9, color="0.7", label=f"in the bins ({counts.sum()} balls)")
+    ax.step(centres, binomial_counts(ds), where="mid", color="C0", label="binomial (p = 1/2 per row)")
+    ax.plot(centres, gaussian_counts(ds), color="C3", label="Gaussian of the exits")
+    ax.set_xlabel("bin centre (cm from the centre line)")
+    ax.set_ylabel("balls")
+    ax.set_title(f"{ds.sizes['ball_id']} balls poured at {ds.attrs['feed_rate_per_s']:g}/s: {ds.attrs['outcome']}")
+    ax.legend(fontsize="small")
+    times, rates = flux(ds)
+    ax = axes[1]
+    ax.plot(times, rates, drawstyle="steps-mid", color="C0", label="leaving the board")
+    ax.axhline(ds.attrs["feed_rate_per_s"], color="0.5", ls="--", label="feed rate set")
+    ax.axhline(feed_rate_realised(ds), color="C2", ls=":", label="feed rate realised")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("balls per second")
+    ax.legend(fontsize="small")
+    return axes

@@ -275,3 +275,22 @@ def write_map_calibration(sweep, result, out, wall_time, source):
     io.write_summary({**result, "target_source": source, "wall_time_s": wall_time}, out / "map_calibration.json")
     io.save_netcdf(sweep, out / "map_calibration.nc")
     plot.save(plot.plot_map_calibration(sweep, result)[0], out / "map_calibration.png")
+
+
+def write_pour_outputs(ds, out):
+    """A pour's summary.json, bins.csv (counts beside the binomial and the Gaussian),
+    balls.csv (one row per ball) and pour.png; returns the summary."""
+    from .analysis.pour import bin_counts, bin_edges_of, binomial_counts, gaussian_counts, pour_summary
+
+    out = Path(out)
+    summary = pour_summary(ds)
+    io.write_summary(summary, out / "summary.json")
+    edges = bin_edges_of(ds)
+    table = np.column_stack([edges[:-1], edges[1:], bin_counts(ds), binomial_counts(ds), gaussian_counts(ds)])
+    io.write_csv(out / "bins.csv", table, "left_m,right_m,balls,binomial,gaussian")
+    columns = ("release_time", "exit_time", "residence_time", "exit_x", "rest_x", "rest_y", "bin", "pin_contacts",
+               "ball_contacts")
+    io.write_csv(out / "balls.csv", np.column_stack([ds["ball_id"].values] + [ds[name].values for name in columns]),
+                 "ball_id," + ",".join(columns))
+    plot.save(plot.plot_pour(ds)[0], out / "pour.png")
+    return summary

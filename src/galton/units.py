@@ -36,6 +36,7 @@ DIMENSIONS = {
     "speed": ("[length] / [time]", "1 m/s"),
     "inverse_speed": ("[time] / [length]", "0.5 s/m"),
     "angular_speed": ("1 / [time]", "5 rad/s"),
+    "rate": ("1 / [time]", "100 / s"),
     "area": ("[length] ** 2", "30 cm^2"),
     "diffusivity": ("[length] ** 2 / [time]", "1.2 cm^2/s"),
     "density": ("[mass] / [length] ** 3", "7900 kg/m^3"),
@@ -46,7 +47,7 @@ DIMENSIONS = {
 
 
 #: The SI unit each kind converts to, as pint writes it back.
-SI_UNITS = {"length": "m", "angle": "rad", "time": "s", "speed": "m/s", "inverse_speed": "s/m", "angular_speed": "rad/s",
+SI_UNITS = {"length": "m", "angle": "rad", "time": "s", "speed": "m/s", "inverse_speed": "s/m", "angular_speed": "rad/s", "rate": "1/s",
             "density": "kg/m^3", "stiffness": "N/m", "pressure": "Pa", "area": "m^2", "diffusivity": "m^2/s",
             "fraction": ""}
 

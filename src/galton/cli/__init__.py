@@ -7,7 +7,7 @@ import sys
 
 from .. import __version__
 from ..errors import ConfigError
-from . import calibration, reports, runs, studies, visuals
+from . import calibration, pour, reports, runs, studies, visuals
 from .common import Parser
 
 
@@ -17,7 +17,7 @@ def build_parser():
                     "(a Galton board) by DEM or by a nonlinear map, and measure how they spread.")
     parser.add_argument("--version", action="version", version=f"galton {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for group in (runs, visuals, studies, calibration, reports):
+    for group in (runs, pour, visuals, studies, calibration, reports):
         group.add_commands(commands)
     return parser
 

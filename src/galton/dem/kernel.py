@@ -146,11 +146,11 @@ def board_scalars(geometry):
 
 @njit(cache=True, inline="always")
 def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, surface, inertia,
-                   dt, contacts):
+                   dt, contacts, base=0):
     """Gravity plus the forces and torques of every pin, plate and side wall the sphere
     touches, at position (x, y, z) (m) with the half-step velocity (m/s, rad/s); each
-    touching contact's history (rows 0-5 of ``contacts``, see :data:`CONTACT_COLUMNS`) is
-    updated in place and each separated one forgotten. The one-ball kernel and the pour's
+    touching contact's history (rows ``base`` to ``base + 5`` of ``contacts``, see
+    :data:`CONTACT_COLUMNS`) is updated in place and each separated one forgotten. The one-ball kernel and the pour's
     kernel (:mod:`galton.dem.pour_kernel`) both call it.
 
     Parameters
@@ -216,16 +216,16 @@ def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y,
                     in_contact = True
                     distance = math.sqrt(distance2)
                     this_pin = row * _PIN_ID_STRIDE + k
-                    if contacts[slot, 4] != this_pin:
-                        _release(slot, contacts)
-                        contacts[slot, 4] = this_pin
+                    if contacts[base + slot, 4] != this_pin:
+                        _release(base + slot, contacts)
+                        contacts[base + slot, 4] = this_pin
                         pin_contacts += 1
                     fx, fy, fz, tx, ty, tz = _contact(
-                        slot, reach - distance, dx / distance, dy / distance, dz / distance, vx, vy, vz, wx, wy, wz,
+                        base + slot, reach - distance, dx / distance, dy / distance, dz / distance, vx, vy, vz, wx, wy, wz,
                         contacts, k1, surface[0], radius, inertia, dt, fx, fy, fz, tx, ty, tz)
         if not touching:
-            contacts[slot, 4] = -1.0
-            _release(slot, contacts)
+            contacts[base + slot, 4] = -1.0
+            _release(base + slot, contacts)
         nearest2 = min(nearest2, row_nearest2)
     # Plates (slots 2, 3: normals +z, -z) and side walls (4, 5: normals +x, -x); slot s
     # reads surface row min(s - 1, 3): back plate, cover plate, walls.
@@ -240,12 +240,12 @@ def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y,
             overlap, nx, nz = x + radius - width, -1.0, 0.0
         if overlap > 0.0:
             in_contact = True
-            if slot >= 4 and contacts[slot, 0] == 0.0:  # a wall contact begins
+            if slot >= 4 and contacts[base + slot, 0] == 0.0:  # a wall contact begins
                 wall_contacts += 1
-            fx, fy, fz, tx, ty, tz = _contact(slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz, contacts, k1, surface[min(slot - 1, 3)], radius, inertia, dt,
-                                              fx, fy, fz, tx, ty, tz)
+            fx, fy, fz, tx, ty, tz = _contact(base + slot, overlap, nx, 0.0, nz, vx, vy, vz, wx, wy, wz, contacts, k1,
+                                              surface[min(slot - 1, 3)], radius, inertia, dt, fx, fy, fz, tx, ty, tz)
         else:
-            _release(slot, contacts)
+            _release(base + slot, contacts)
     return fx, fy, fz, tx, ty, tz, in_contact, nearest2, pin_contacts, wall_contacts
 
 

@@ -1,0 +1,708 @@
+"""The pour's kernel: many spheres in one board at once, colliding with the board, the bins
+under it and each other.
+
+Arrays and scalars in, arrays updated in place, SI units. Every sphere is in one of four
+modes:
+
+- WAITING: not released yet (its row of ``state`` holds its release state);
+- FLYING: in free flight, on its parabola from the state it had at its ``anchor`` step,
+  until its ``wake`` step (the hybrid integrator's jump, for one ball among many);
+- ACTIVE: stepped by velocity Verlet every time step, with every contact it has;
+- ASLEEP: at rest in a pile, held still (see below) until a moving sphere touches it.
+
+A step moves the active spheres in three parallel passes (half kick and drift; forces from
+the board (:func:`galton.dem.kernel.board_contacts`), the bins and the other spheres; half
+kick), then a serial pass decides each active sphere's next mode. A sphere flies only while
+nothing can reach it: the time to its next board contact is found exactly
+(:func:`galton.dem.events.next_contact_time`), the time to come within ``2R + margin`` of
+another flying sphere exactly too (their relative motion under the same gravity is a
+straight line), and the flight is cut short before the sphere has moved ``skin`` from where
+it took off. Spheres are kept in a cell list of cells ``2R + 2 skin + margin`` wide (in x
+and y: the board is one sphere deep), each at its take-off point while flying, so a sphere
+that could come within ``2R + margin`` of another is always in one of its nine cells: an
+active sphere wakes any flying one it comes that near, and a sphere that falls asleep wakes
+the flying ones near it.
+
+Sleeping is the one approximation (off with ``sleep_distance = 0``): a sphere that has stayed
+in contact within ``sleep_distance`` of one point for ``sleep_steps`` steps is held at rest,
+its contacts kept; an active sphere touching it feels its contact force, and wakes it if it
+is moving itself (it has just come into contact, or has moved ``sleep_distance`` since it
+last settled). A latching-spring contact unloads and reloads elastically below its δ_max, so
+a pile of such spheres rings for ever at micrometre amplitudes: by speed it would never be
+at rest, by distance it is. Without sleeping a pile costs a full step per sphere, as in any
+DEM code.
+
+Ball-ball contacts use the same laws as the board's surfaces (``_contact``), with the
+relative velocity of the contact points, the pair's own history on each side (the two sides
+are exact negatives of each other, so momentum is conserved to rounding) and the ``[balls]``
+row of the surface table.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .events import _quadratic_roots, first_crossing, next_contact_time
+from .kernel import N_COLUMNS, N_SLOTS, _contact, _release, board_contacts, board_scalars, surface_rows
+
+WAITING, FLYING, ACTIVE, ASLEEP = 0, 1, 2, 3
+#: Board contact slots: the one-ball kernel's six, a divider, the bins' floor.
+DIVIDER_SLOT, FLOOR_SLOT = N_SLOTS, N_SLOTS + 1
+BOARD_SLOTS = N_SLOTS + 2
+#: Ball-ball contacts a sphere can keep at once: equal spheres touch at most 12 others.
+BALL_SLOTS = 12
+#: Steps a flight can be scheduled ahead (the wake calendar's length).
+RING = 1 << 14
+#: Fewest active spheres worth the cores (below, the parallel passes run on one).
+PARALLEL_MIN = 48
+
+# Columns of the per-sphere integer table.
+MODE, ANCHOR, WAKE, QUIET, RELEASED, EXIT_STEP, CELL, CELL_NEXT, CELL_PREV, CAL_NEXT, CAL_PREV, SLOT, PINS, \
+    BALLS, TOUCHING = range(15)
+N_INTS = 15
+# Counters of the whole pour.
+STEP, N_ACTIVE, NEXT_RELEASE, N_EXITED, LAST_EXIT, N_ASLEEP, N_FLYING, FRAMES = range(8)
+N_COUNTERS = 8
+# Why :func:`advance` returned.
+REACHED_STOP, BUFFER_FULL, SETTLED, CLOGGED = 0, 1, 2, 3
+
+
+@njit(cache=True, inline="always")
+def _cell_of(x, y, grid):
+    """The cell list's cell of a point; ``grid`` is (x0, y0, size, nx, ny)."""
+    nx, ny = int(grid[3]), int(grid[4])
+    column = min(max(int((x - grid[0]) / grid[2]), 0), nx - 1)
+    row = min(max(int((y - grid[1]) / grid[2]), 0), ny - 1)
+    return row * nx + column
+
+
+@njit(cache=True, inline="always")
+def _link(i, cell, ints, heads):
+    ints[i, CELL] = cell
+    ints[i, CELL_PREV] = -1
+    ints[i, CELL_NEXT] = heads[cell]
+    if heads[cell] >= 0:
+        ints[heads[cell], CELL_PREV] = i
+    heads[cell] = i
+
+
+@njit(cache=True, inline="always")
+def _unlink(i, ints, heads):
+    before, after = ints[i, CELL_PREV], ints[i, CELL_NEXT]
+    if before >= 0:
+        ints[before, CELL_NEXT] = after
+    else:
+        heads[ints[i, CELL]] = after
+    if after >= 0:
+        ints[after, CELL_PREV] = before
+    ints[i, CELL] = -1
+
+
+@njit(cache=True, inline="always")
+def _rebin(i, state, ints, heads, grid):
+    cell = _cell_of(state[i, 0], state[i, 1], grid)
+    if cell != ints[i, CELL]:
+        if ints[i, CELL] >= 0:
+            _unlink(i, ints, heads)
+        _link(i, cell, ints, heads)
+
+
+@njit(cache=True)
+def _schedule(i, step, ints, calendar):
+    bucket = step % RING
+    ints[i, WAKE] = step
+    ints[i, CAL_PREV] = -1
+    ints[i, CAL_NEXT] = calendar[bucket]
+    if calendar[bucket] >= 0:
+        ints[calendar[bucket], CAL_PREV] = i
+    calendar[bucket] = i
+
+
+@njit(cache=True)
+def _unschedule(i, ints, calendar):
+    before, after = ints[i, CAL_PREV], ints[i, CAL_NEXT]
+    if before >= 0:
+        ints[before, CAL_NEXT] = after
+    else:
+        calendar[ints[i, WAKE] % RING] = after
+    if after >= 0:
+        ints[after, CAL_PREV] = before
+
+
+@njit(cache=True)
+def _activate(i, ints, active, counters):
+    ints[i, MODE] = ACTIVE
+    ints[i, SLOT] = counters[N_ACTIVE]
+    active[counters[N_ACTIVE]] = i
+    counters[N_ACTIVE] += 1
+
+
+@njit(cache=True)
+def _deactivate(i, ints, active, counters):
+    """Take sphere i off the active list (the last one takes its place)."""
+    slot = ints[i, SLOT]
+    last = active[counters[N_ACTIVE] - 1]
+    active[slot] = last
+    ints[last, SLOT] = slot
+    counters[N_ACTIVE] -= 1
+    ints[i, SLOT] = -1
+
+
+@njit(cache=True, inline="always")
+def _position_at(i, step, state, ints, gravity):
+    """Where sphere i is at ``step`` (a flying sphere on its parabola), and its velocity."""
+    x, y, z, vx, vy, vz = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+    if ints[i, MODE] != FLYING:
+        return x, y, z, vx, vy, vz
+    t = (step - ints[i, ANCHOR]) * gravity[3]
+    return (x + t * (vx + 0.5 * gravity[0] * t), y + t * (vy + 0.5 * gravity[1] * t), z + t * (vz + 0.5 * gravity[2] * t),
+            vx + gravity[0] * t, vy + gravity[1] * t, vz + gravity[2] * t)
+
+
+@njit(cache=True)
+def _land(i, step, state, force, ints, calendar, active, counters, gravity, mass):
+    """A flying sphere's flight ends at ``step``: its state there, exactly as velocity Verlet
+    under gravity alone would give it; it is stepped from the next step on."""
+    x, y, z, vx, vy, vz = _position_at(i, step, state, ints, gravity)
+    state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5] = x, y, z, vx, vy, vz
+    _unschedule(i, ints, calendar)
+    counters[N_FLYING] -= 1
+    force[i, 0], force[i, 1], force[i, 2] = mass * gravity[0], mass * gravity[1], mass * gravity[2]
+    force[i, 3] = force[i, 4] = force[i, 5] = 0.0
+    _activate(i, ints, active, counters)
+
+
+@njit(cache=True)
+def board_and_bins(x, y, z, vx, vy, vz, wx, wy, wz, board_history, base, board, bins, material, table, dt):
+    """Gravity and the forces of the board (:func:`galton.dem.kernel.board_contacts`) and of
+    the bins (dividers, floor) on a sphere at (x, y, z) with the half-step velocity; its
+    board contacts are rows ``base`` on of ``board_history``. A call of its own: one array
+    to reference-count, and compiled once.
+
+    Returns
+    -------
+    (fx, fy, fz, tx, ty, tz, in_contact, new_pin_contacts)
+    """
+    mass, k1, inertia = material[0], material[1], material[2]
+    radius = board[7]
+    fx, fy, fz, tx, ty, tz, in_contact, _, new_pins, _ = board_contacts(
+        x, y, z, vx, vy, vz, wx, wy, wz, board, mass * material[3], mass * material[4], mass * material[5], k1, table,
+        inertia, dt, board_history, base)
+    # The bins: dividers are rounded slabs across the gap, (bins[0], bins[2]) apart from x =
+    # bins[1], from the floor bins[3] up to bins[4], of half thickness bins[5].
+    spacing, first, count, floor_y, top_y, half_thickness = bins[0], bins[1], int(bins[2]), bins[3], bins[4], bins[5]
+    walls = table[3]
+    touching_divider = False
+    if count > 0 and y < top_y + radius + half_thickness:
+        k = min(max(int(math.floor((x - first) / spacing + 0.5)), 0), count - 1)
+        dx = x - (first + k * spacing)
+        dy = y - min(max(y, floor_y), top_y)
+        distance2 = dx * dx + dy * dy
+        reach = radius + half_thickness
+        if distance2 < reach * reach:
+            touching_divider = True
+            in_contact = True
+            distance = math.sqrt(distance2)
+            if board_history[base + DIVIDER_SLOT, 4] != k:
+                _release(base + DIVIDER_SLOT, board_history)
+                board_history[base + DIVIDER_SLOT, 4] = k
+            fx, fy, fz, tx, ty, tz = _contact(base + DIVIDER_SLOT, reach - distance, dx / distance, dy / distance, 0.0,
+                                              vx, vy, vz, wx, wy, wz, board_history, k1, walls, radius, inertia, dt,
+                                              fx, fy, fz, tx, ty, tz)
+    if not touching_divider:
+        board_history[base + DIVIDER_SLOT, 4] = -1.0
+        _release(base + DIVIDER_SLOT, board_history)
+    overlap = floor_y + radius - y
+    if overlap > 0.0:
+        in_contact = True
+        fx, fy, fz, tx, ty, tz = _contact(base + FLOOR_SLOT, overlap, 0.0, 1.0, 0.0, vx, vy, vz, wx, wy, wz,
+                                          board_history, k1, walls, radius, inertia, dt, fx, fy, fz, tx, ty, tz)
+    else:
+        _release(base + FLOOR_SLOT, board_history)
+    return fx, fy, fz, tx, ty, tz, in_contact, new_pins
+
+
+@njit(cache=True, inline="always")
+def sphere_forces(i, step, state, board_history, ball_history, partner, ints, heads, board, bins, grid, material,
+                  table, balls, dt, near):
+    """Force and torque on sphere i at its position, with its half-step velocity (N, N m):
+    gravity, the board (pins, plates, side walls), the bins (dividers, floor) and every
+    active or sleeping sphere it overlaps. Updates its contacts' histories in place.
+
+    Returns
+    -------
+    (fx, fy, fz, tx, ty, tz, in_contact, alert, new_pin_contacts, new_ball_contacts)
+        ``alert``: a flying sphere is within ``near`` (m) of it, or it touches a sleeping
+        one, which the serial pass then wakes (or not).
+    """
+    x, y, z, vx, vy, vz, wx, wy, wz = (state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5],
+                                       state[i, 6], state[i, 7], state[i, 8])
+    mass, k1, inertia = material[0], material[1], material[2]
+    radius = board[7]
+    fx, fy, fz, tx, ty, tz, in_contact, new_pins = board_and_bins(x, y, z, vx, vy, vz, wx, wy, wz, board_history,
+                                                                  i * BOARD_SLOTS, board, bins, material, table, dt)
+    # Other spheres: contact at centre distance 2R; n points from the other sphere to this.
+    touched = 0  # bit s: ball slot s touched this step
+    new_balls = 0
+    alert = False
+    diameter = 2.0 * radius
+    nx_cells = int(grid[3])
+    cell = ints[i, CELL]
+    row0, column0 = cell // nx_cells, cell % nx_cells
+    first_slot = i * BALL_SLOTS
+    for row in range(max(row0 - 1, 0), min(row0 + 2, int(grid[4]))):
+        for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+            j = heads[row * nx_cells + column]
+            while j >= 0:
+                mode = ints[j, MODE]
+                if j != i and mode == FLYING:
+                    t = (step - ints[j, ANCHOR]) * dt
+                    dx = x - (state[j, 0] + t * (state[j, 3] + 0.5 * material[3] * t))
+                    dy = y - (state[j, 1] + t * (state[j, 4] + 0.5 * material[4] * t))
+                    dz = z - (state[j, 2] + t * (state[j, 5] + 0.5 * material[5] * t))
+                    if dx * dx + dy * dy + dz * dz < near * near:
+                        alert = True
+                elif j != i:
+                    dx, dy, dz = x - state[j, 0], y - state[j, 1], z - state[j, 2]
+                    distance2 = dx * dx + dy * dy + dz * dz
+                    if distance2 < diameter * diameter:
+                        in_contact = True
+                        if mode == ASLEEP:
+                            alert = True
+                        slot = -1
+                        free = -1
+                        for s in range(first_slot, first_slot + BALL_SLOTS):
+                            if partner[s] == j:
+                                slot = s
+                                break
+                            if free < 0 and partner[s] < 0:
+                                free = s
+                        if slot < 0 and free >= 0:
+                            slot = free
+                            partner[slot] = j
+                            for column_ in range(4):
+                                ball_history[slot, column_] = 0.0
+                            new_balls += 1
+                        if slot >= 0:
+                            touched |= 1 << (slot - first_slot)
+                            distance = math.sqrt(distance2)
+                            # contact points' relative velocity: (v_i - v_j) - R (w_i + w_j) x n
+                            fx, fy, fz, tx, ty, tz = _contact(
+                                slot, diameter - distance, dx / distance, dy / distance, dz / distance,
+                                vx - state[j, 3], vy - state[j, 4], vz - state[j, 5],
+                                wx + state[j, 6], wy + state[j, 7], wz + state[j, 8], ball_history, k1, balls,
+                                radius, inertia, dt, fx, fy, fz, tx, ty, tz)
+                j = ints[j, CELL_NEXT]
+    for s in range(BALL_SLOTS):
+        if partner[first_slot + s] >= 0 and not (touched >> s) & 1:
+            partner[first_slot + s] = -1
+            for column_ in range(4):
+                ball_history[first_slot + s, column_] = 0.0
+    return fx, fy, fz, tx, ty, tz, in_contact, alert, new_pins, new_balls
+
+
+@njit(cache=True, inline="always")
+def _kick_drift(i, state, force, half_over_mass, half_over_inertia, dt):
+    state[i, 3] += half_over_mass * force[i, 0]
+    state[i, 4] += half_over_mass * force[i, 1]
+    state[i, 5] += half_over_mass * force[i, 2]
+    state[i, 6] += half_over_inertia * force[i, 3]
+    state[i, 7] += half_over_inertia * force[i, 4]
+    state[i, 8] += half_over_inertia * force[i, 5]
+    state[i, 0] += dt * state[i, 3]
+    state[i, 1] += dt * state[i, 4]
+    state[i, 2] += dt * state[i, 5]
+
+
+@njit(cache=True, inline="always")
+def _kick(i, state, force, half_over_mass, half_over_inertia):
+    state[i, 3] += half_over_mass * force[i, 0]
+    state[i, 4] += half_over_mass * force[i, 1]
+    state[i, 5] += half_over_mass * force[i, 2]
+    state[i, 6] += half_over_inertia * force[i, 3]
+    state[i, 7] += half_over_inertia * force[i, 4]
+    state[i, 8] += half_over_inertia * force[i, 5]
+
+
+@njit(cache=True, inline="always")
+def _update_forces(i, step, state, force, board_history, ball_history, partner, ints, heads, board, bins, grid,
+                   material, table, balls, dt, near):
+    fx, fy, fz, tx, ty, tz, in_contact, alert, new_pins, new_balls = sphere_forces(
+        i, step, state, board_history, ball_history, partner, ints, heads, board, bins, grid, material, table, balls,
+        dt, near)
+    force[i, 0], force[i, 1], force[i, 2], force[i, 3], force[i, 4], force[i, 5] = fx, fy, fz, tx, ty, tz
+    ints[i, TOUCHING] = (1 if in_contact else 0) | (2 if alert else 0)
+    ints[i, PINS] += new_pins
+    ints[i, BALLS] += new_balls
+
+
+@njit(cache=True)
+def _update_forces_once(i, step, state, force, board_history, ball_history, partner, ints, heads, board, bins, grid,
+                        material, table, balls, dt, near):
+    """:func:`_update_forces` as a call, for the rare steps (a release, a waking) that take one."""
+    _update_forces(i, step, state, force, board_history, ball_history, partner, ints, heads, board, bins, grid,
+                   material, table, balls, dt, near)
+
+
+@njit(cache=True)
+def _wake_sleeper(k, step, state, force, board_history, ball_history, partner, ints, heads, active, counters,
+                  board, bins, grid, material, table, balls, dt, near):
+    """Sphere k, asleep, moves again from the next step: each contact it keeps with an active
+    sphere takes that sphere's side of their history (which went on while k slept)."""
+    for s in range(k * BALL_SLOTS, (k + 1) * BALL_SLOTS):
+        j = partner[s]
+        if j < 0 or ints[j, MODE] != ACTIVE:
+            continue
+        for t in range(j * BALL_SLOTS, (j + 1) * BALL_SLOTS):
+            if partner[t] == k:
+                ball_history[s, 0] = ball_history[t, 0]
+                ball_history[s, 1] = -ball_history[t, 1]
+                ball_history[s, 2] = -ball_history[t, 2]
+                ball_history[s, 3] = -ball_history[t, 3]
+    counters[N_ASLEEP] -= 1
+    ints[k, QUIET] = 1  # settled where it is: it wakes others only once it has moved
+    _activate(k, ints, active, counters)
+    _update_forces_once(k, step, state, force, board_history, ball_history, partner, ints, heads, board, bins, grid,
+                        material, table, balls, dt, near)
+
+
+@njit(cache=True)
+def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin, skin, t_end):
+    """How long sphere i (active, touching nothing) can fly, s: 0 if it must be stepped.
+
+    On the board, to its next board contact or the exit line; in a bin, below the dividers'
+    tops, to the bin's dividers (or walls) or its floor; between the two it is stepped."""
+    x, y, z, vx, vy, vz = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+    radius = geometry[7]
+    spacing, first, count, floor_y, top_y, half_thickness = bins[0], bins[1], int(bins[2]), bins[3], bins[4], bins[5]
+    # The dividers' rounded tops reach up past the exit line: flights above them end where
+    # a cap could first be touched, and between that and the bins' inside a sphere is stepped.
+    caps = top_y + radius + half_thickness + margin
+    if y < caps and y > top_y - radius - half_thickness:
+        return 0.0
+    if y >= caps:
+        exit_y = max(exit_y, caps)
+    else:
+        k = int(math.floor((x - first) / spacing)) if count > 0 else -1  # between dividers k and k + 1
+        left = first + k * spacing + half_thickness if k >= 0 else 0.0
+        right = first + (k + 1) * spacing - half_thickness if k + 1 < count else geometry[5]
+        t_end = min(t_end, first_crossing(x - radius - left, vx, gravity[0]),
+                    first_crossing(right - radius - x, -vx, -gravity[0]))
+        exit_y = floor_y + radius  # the floor, found as the exit line is
+    near = 2.0 * radius + margin
+    g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    horizon = min(t_end, 2.0 * skin / (speed + math.sqrt(speed * speed + 2.0 * g * skin)))
+    nx_cells = int(grid[3])
+    cell = ints[i, CELL]
+    row0, column0 = cell // nx_cells, cell % nx_cells
+    for row in range(max(row0 - 1, 0), min(row0 + 2, int(grid[4]))):
+        for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+            j = heads[row * nx_cells + column]
+            while j >= 0:
+                if j != i:
+                    mode = ints[j, MODE]
+                    px, py, pz, ux, uy, uz = _position_at(j, step, state, ints, gravity)
+                    rx, ry, rz = x - px, y - py, z - pz
+                    distance2 = rx * rx + ry * ry + rz * rz
+                    if mode == ASLEEP:
+                        if distance2 < (near + skin) ** 2:
+                            return 0.0
+                    elif mode == ACTIVE:
+                        if distance2 < (near + margin) ** 2:
+                            return 0.0
+                    elif mode == FLYING:
+                        if distance2 < near * near:
+                            return 0.0
+                        # relative motion is uniform: |r + u t| = near
+                        ux, uy, uz = vx - ux, vy - uy, vz - uz
+                        count, first, second = _quadratic_roots(ux * ux + uy * uy + uz * uz,
+                                                                2.0 * (rx * ux + ry * uy + rz * uz),
+                                                                distance2 - near * near)
+                        if count >= 1 and first > 0.0:
+                            horizon = min(horizon, first)
+                        elif count == 2 and second > 0.0:
+                            horizon = min(horizon, second)
+                j = ints[j, CELL_NEXT]
+    if horizon <= 2.0 * dt:
+        return 0.0
+    return next_contact_time((x, y, z, vx, vy, vz), geometry, (gravity[0], gravity[1], gravity[2]), exit_y, horizon,
+                             0.01 * dt)
+
+
+@njit(cache=True)
+def _drift_range(first, stop, active, state, force, dt, mass, inertia):
+    half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
+    for a in range(first, stop):
+        _kick_drift(active[a], state, force, half_over_mass, half_over_inertia, dt)
+
+
+@njit(cache=True)
+def _forces_range(first, stop, active, step, state, force, board_history, ball_history, partner, ints, heads, geometry,
+                  bins, grid, material, surface, balls_surface, dt, near):
+    board, table, balls = _as_values(geometry, surface, balls_surface)
+    half_over_mass, half_over_inertia = 0.5 * dt / material[0], 0.5 * dt / material[2]
+    for a in range(first, stop):
+        _update_forces(active[a], step, state, force, board_history, ball_history, partner, ints, heads, board, bins,
+                       grid, material, table, balls, dt, near)
+
+
+@njit(cache=True)
+def _kick_range(first, stop, active, state, force, dt, mass, inertia):
+    half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
+    for a in range(first, stop):
+        _kick(active[a], state, force, half_over_mass, half_over_inertia)
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def _move_in_parallel(count, threads, active, step, state, force, board_history, ball_history, partner, ints, heads,
+                      geometry, bins, grid, material, surface, balls_surface, dt, near):
+    """One velocity-Verlet step of the active spheres over every core (half kick and drift,
+    the forces at the new positions, the second half kick): each pass a few large blocks of
+    spheres, each block one call (a call's arrays are reference-counted, shared by the
+    threads: per sphere, that cost more than the sphere's forces). The cell list is updated
+    between, on one core."""
+    blocks = 4 * threads
+    size = (count + blocks - 1) // blocks
+    mass, inertia = material[0], material[2]
+    for b in prange(blocks):
+        _drift_range(b * size, min(count, (b + 1) * size), active, state, force, dt, mass, inertia)
+    for a in range(count):
+        _rebin(active[a], state, ints, heads, grid)
+    for b in prange(blocks):
+        _forces_range(b * size, min(count, (b + 1) * size), active, step, state, force, board_history, ball_history,
+                      partner, ints, heads, geometry, bins, grid, material, surface, balls_surface, dt, near)
+    for b in prange(blocks):
+        _kick_range(b * size, min(count, (b + 1) * size), active, state, force, dt, mass, inertia)
+
+
+@njit(cache=True)
+def _as_values(geometry, surface, balls_surface):
+    """The board, the surface table and the ball-ball row as tuples of values (read in the
+    step loop with no array's reference counting; made here, outside the parallel function,
+    whose array analysis trips over them inlined)."""
+    balls = (balls_surface[0], balls_surface[1], balls_surface[2], balls_surface[3], balls_surface[4],
+             balls_surface[5], balls_surface[6], balls_surface[7])
+    return board_scalars(geometry), surface_rows(surface), balls
+
+
+@njit(cache=True, nogil=True)
+def advance(state, force, board_history, ball_history, partner, ints, exit_x, rest, heads, calendar, active, counters,
+            scratch, frames, geometry, bins, grid, material, surface, balls_surface, settings, stop_step):
+    """Advance a pour, from ``counters[STEP]`` until ``stop_step``, the frame buffer is
+    full, every sphere is released, out of the board and asleep, or the board clogs.
+
+    Parameters
+    ----------
+    state : ndarray, shape (n, 9)
+        Per sphere: x, y, z (m), v (m/s), ω (rad/s); a waiting sphere's release state, a
+        flying one's at its anchor step.
+    force : ndarray, shape (n, 6)
+        Each active sphere's force (N) and torque (N m) at its last step.
+    board_history : ndarray, shape (n BOARD_SLOTS, N_COLUMNS)
+        Sphere i's board contacts in rows i BOARD_SLOTS on (the one-ball kernel's slots, a
+        divider, the floor).
+    ball_history, partner : ndarray, shapes (n BALL_SLOTS, 4), (n BALL_SLOTS,) int64
+        Sphere i's ball-ball contacts in rows i BALL_SLOTS on: δ_max and spring (m), and the
+        other sphere (-1: none). (Flat, so that no row is a view: a view's reference count,
+        shared by every thread, cost more than the contact itself.)
+    ints : ndarray, shape (n, N_INTS) int64
+        Mode, steps (anchor, wake, quiet, release, exit), cell and calendar links, contacts.
+    exit_x : ndarray, shape (n,)
+        x where each sphere crossed the exit line (m).
+    rest : ndarray, shape (n, 3)
+        Where each active sphere in contact has stayed near since (m), for sleeping.
+    heads, calendar, active, counters : ndarray of int64
+        The cell list's heads, the wake calendar (RING), the active list, the pour's counters.
+    scratch : ndarray, shape (n,) int64
+        Room for a copy of the active list.
+    frames : ndarray, shape (k, n, 3) float32
+        Receives a frame of every sphere's position every ``settings[5]`` steps (NaN: not
+        released) from ``counters[FRAMES] % k``; the call returns when it is full.
+    geometry, material, surface
+        As for :func:`galton.dem.kernel.simulate_drop`; ``surface`` has the four board rows.
+    bins : ndarray, shape (6,)
+        Divider spacing, first divider x, divider count, floor y, divider top y, divider
+        half thickness (m).
+    grid : ndarray, shape (5,)
+        The cell list: x0, y0, cell size (m), columns, rows.
+    balls_surface : ndarray, shape (8,)
+        The ball-ball row of the surface table.
+    settings : ndarray, shape (12,)
+        dt (s), exit y (m), margin (m), skin (m), sleep distance (m), steps per frame, steps
+        to fall asleep, clog steps, threads for the parallel passes, then unused.
+
+    Returns
+    -------
+    int
+        REACHED_STOP, BUFFER_FULL, SETTLED or CLOGGED.
+    """
+    n = state.shape[0]
+    dt, exit_y, margin, skin, sleep_distance = settings[0], settings[1], settings[2], settings[3], settings[4]
+    steps_per_frame, sleep_steps, clog_steps = int(settings[5]), int(settings[6]), int(settings[7])
+    threads = int(settings[8])
+    mass, inertia = material[0], material[2]
+    half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
+    gravity = np.array([material[3], material[4], material[5], dt])
+    radius = geometry[7]
+    near = 2.0 * radius + margin
+    nx_cells, ny_cells = int(grid[3]), int(grid[4])
+    t_end = (RING - 2) * dt
+    board, table, balls = _as_values(geometry, surface, balls_surface)
+    step = counters[STEP]
+    while step < stop_step:
+        if counters[N_ACTIVE] == 0:
+            # Nothing to step: on to the step before the next landing, release or frame.
+            target = stop_step
+            if counters[NEXT_RELEASE] < n:
+                target = min(target, max(ints[counters[NEXT_RELEASE], RELEASED], step + 1))
+            target = min(target, (step // steps_per_frame + 1) * steps_per_frame)
+            if counters[N_FLYING] > 0:
+                for ahead in range(1, RING):
+                    if calendar[(step + ahead) % RING] >= 0:
+                        target = min(target, step + ahead)
+                        break
+            step = max(step, target - 1)
+        step += 1
+        count = counters[N_ACTIVE]
+        if count >= PARALLEL_MIN:
+            _move_in_parallel(count, threads, active, step, state, force, board_history, ball_history, partner, ints,
+                              heads, geometry, bins, grid, material, surface, balls_surface, dt, near)
+        elif count > 0:
+            # one call of each pass per step, not per sphere: a call's arrays are reference-counted
+            _drift_range(0, count, active, state, force, dt, mass, inertia)
+            for a in range(count):
+                _rebin(active[a], state, ints, heads, grid)
+            _forces_range(0, count, active, step, state, force, board_history, ball_history, partner, ints, heads,
+                          geometry, bins, grid, material, surface, balls_surface, dt, near)
+            _kick_range(0, count, active, state, force, dt, mass, inertia)
+        # Each active sphere's next mode, in the list's order (the same in every run).
+        for a in range(count):
+            scratch[a] = active[a]
+        for a in range(count):
+            i = scratch[a]
+            if ints[i, MODE] != ACTIVE:
+                continue
+            x, y = state[i, 0], state[i, 1]
+            if ints[i, EXIT_STEP] < 0 and y < exit_y:
+                ints[i, EXIT_STEP] = step
+                exit_x[i] = x
+                counters[N_EXITED] += 1
+                counters[LAST_EXIT] = step
+            # Settling: near one point while in contact (QUIET counts the steps it has been).
+            if ints[i, TOUCHING] & 1:
+                dx, dy, dz = x - rest[i, 0], y - rest[i, 1], state[i, 2] - rest[i, 2]
+                if dx * dx + dy * dy + dz * dz > sleep_distance * sleep_distance:
+                    ints[i, QUIET] = 0
+                else:
+                    ints[i, QUIET] += 1
+            else:
+                ints[i, QUIET] = 0
+            if ints[i, QUIET] == 0:
+                rest[i, 0], rest[i, 1], rest[i, 2] = x, y, state[i, 2]
+            moving = ints[i, QUIET] == 0
+            cell = ints[i, CELL]
+            row0, column0 = cell // nx_cells, cell % nx_cells
+            alerted = ints[i, TOUCHING] & 2
+            for row in range(max(row0 - 1, 0), min(row0 + 2, ny_cells) if alerted else 0):
+                for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+                    j = heads[row * nx_cells + column]
+                    while j >= 0:
+                        following = ints[j, CELL_NEXT]
+                        mode = ints[j, MODE]
+                        if mode == FLYING or (mode == ASLEEP and moving):
+                            px, py, pz, _, _, _ = _position_at(j, step, state, ints, gravity)
+                            dx, dy, dz = x - px, y - py, state[i, 2] - pz
+                            distance2 = dx * dx + dy * dy + dz * dz
+                            if mode == FLYING and distance2 < near * near:
+                                _land(j, step, state, force, ints, calendar, active, counters, gravity, mass)
+                                _rebin(j, state, ints, heads, grid)
+                            elif mode == ASLEEP and distance2 < 4.0 * radius * radius:
+                                _wake_sleeper(j, step, state, force, board_history, ball_history, partner, ints,
+                                              heads, active, counters, board, bins, grid, material, table,
+                                              balls, dt, near)
+                        j = following
+            if ints[i, TOUCHING] & 1:
+                if sleep_distance <= 0.0 or ints[i, QUIET] < sleep_steps:
+                    continue
+                for k in range(3, 9):
+                    state[i, k] = 0.0
+                _deactivate(i, ints, active, counters)
+                ints[i, MODE] = ASLEEP
+                counters[N_ASLEEP] += 1
+                # flying spheres that could reach it wake: asleep, it looks out for nothing
+                for row in range(max(row0 - 1, 0), min(row0 + 2, ny_cells)):
+                    for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+                        j = heads[row * nx_cells + column]
+                        while j >= 0:
+                            following = ints[j, CELL_NEXT]
+                            if ints[j, MODE] == FLYING:
+                                _land(j, step, state, force, ints, calendar, active, counters, gravity, mass)
+                                _rebin(j, state, ints, heads, grid)
+                            j = following
+                continue
+            flight = _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin,
+                                  skin, t_end)
+            jump = int(flight / dt) - 1  # whole steps that surely end before anything is reached
+            if jump >= 2:
+                _deactivate(i, ints, active, counters)
+                ints[i, MODE] = FLYING
+                ints[i, ANCHOR] = step
+                _schedule(i, step + jump, ints, calendar)
+                counters[N_FLYING] += 1
+        # Flights that end now.
+        j = calendar[step % RING]
+        while j >= 0:
+            following = ints[j, CAL_NEXT]
+            if ints[j, WAKE] == step:
+                _land(j, step, state, force, ints, calendar, active, counters, gravity, mass)
+                _rebin(j, state, ints, heads, grid)
+            j = following
+        # Releases due now, in order, each once its place is clear.
+        while counters[NEXT_RELEASE] < n and ints[counters[NEXT_RELEASE], RELEASED] <= step:
+            i = counters[NEXT_RELEASE]
+            x, y, z = state[i, 0], state[i, 1], state[i, 2]
+            cell = _cell_of(x, y, grid)
+            row0, column0 = cell // nx_cells, cell % nx_cells
+            clear = True
+            for row in range(max(row0 - 1, 0), min(row0 + 2, ny_cells)):
+                for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+                    j = heads[row * nx_cells + column]
+                    while j >= 0:
+                        px, py, pz, _, _, _ = _position_at(j, step, state, ints, gravity)
+                        if (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2 < near * near:
+                            clear = False
+                        j = ints[j, CELL_NEXT]
+            if not clear:
+                break
+            ints[i, RELEASED] = step
+            _link(i, cell, ints, heads)
+            _activate(i, ints, active, counters)
+            _update_forces_once(i, step, state, force, board_history, ball_history, partner, ints, heads, board,
+                                bins, grid, material, table, balls, dt, near)
+            counters[NEXT_RELEASE] += 1
+        if step % steps_per_frame == 0:
+            frame = counters[FRAMES] % frames.shape[0]
+            for i in range(n):
+                if ints[i, MODE] == WAITING:
+                    frames[frame, i, 0] = frames[frame, i, 1] = frames[frame, i, 2] = np.nan
+                else:
+                    px, py, pz, _, _, _ = _position_at(i, step, state, ints, gravity)
+                    frames[frame, i, 0], frames[frame, i, 1], frames[frame, i, 2] = px, py, pz
+            counters[FRAMES] += 1
+            if counters[FRAMES] % frames.shape[0] == 0:
+                counters[STEP] = step
+                return BUFFER_FULL
+        released = counters[NEXT_RELEASE]
+        if released == n and counters[N_EXITED] == n and counters[N_ACTIVE] == 0 and counters[N_FLYING] == 0:
+            counters[STEP] = step
+            return SETTLED
+        # Clogged: balls on the board, and none has left for clog_steps (counted from the
+        # first release, before any has had time to cross)
+        in_board = released - counters[N_EXITED]
+        if in_board > 0 and step - max(counters[LAST_EXIT], ints[0, RELEASED]) > clog_steps:
+            counters[STEP] = step
+            return CLOGGED
+    counters[STEP] = step
+    return REACHED_STOP

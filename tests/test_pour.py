@@ -1,0 +1,185 @@
+"""The pour: many balls at once (galton.dem.pour, galton.dem.pour_kernel), tested as physics.
+
+Small boards and few balls: the kernel compiles once (cached), each pour takes seconds."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from galton import load_config
+from galton.dem import pour_kernel as kernel
+from galton.dem.pour import Pour, open_pour, run_pour
+from galton.dem.runner import run_dem
+
+SMALL = {"board.rows": 6, "board.width": "4 cm", "pour.bin_height": "2 cm", "release.spin": "0 rad/s"}
+
+
+def pour_to_end(pour, seconds):
+    """Advance until the pour settles, clogs or reaches ``seconds``; returns the reason."""
+    stop = int(seconds / pour.dt)
+    while True:
+        reason = pour.advance(stop)
+        if reason != kernel.BUFFER_FULL:
+            return reason
+
+
+def energy(pour, mass, inertia, gravity):
+    """Kinetic, rotational and gravitational energy of the released balls (J)."""
+    released = pour.arrays["ints"][:, kernel.MODE] != kernel.WAITING
+    position, velocity = pour.positions()[released], pour.velocities()[released]
+    return float(np.sum(0.5 * mass * np.sum(velocity[:, :3] ** 2, axis=1)
+                        + 0.5 * inertia * np.sum(velocity[:, 3:] ** 2, axis=1)
+                        - mass * position @ gravity))
+
+
+def test_head_on_collision_restitution_and_momentum():
+    """Two balls meeting head on, no gravity: the relative speed comes out e times the
+    one going in (the [balls] restitution), and momentum is conserved to rounding."""
+    config = load_config("njit-90", {**SMALL, "balls.restitution": 0.8})
+    radius = 0.5 * config.board.particle_diameter
+    centre, z, speed = config.board.centre_x, 0.5 * config.board.plate_gap, 0.2
+    initial = np.zeros((2, 9))
+    initial[:, 1], initial[:, 2] = 0.02, z  # above the first row: nothing else to touch
+    initial[0, 0], initial[1, 0] = centre - 3 * radius, centre + 3 * radius
+    initial[0, 3], initial[1, 3] = speed, -speed
+    pour = Pour.start(config, initial=initial, release_steps=np.zeros(2, dtype=np.int64), gravity=[0.0, 0.0, 0.0])
+    pour_to_end(pour, 0.03)
+    velocity = pour.velocities()
+    assert velocity[0, 0] < 0 < velocity[1, 0], "the balls must have bounced apart"
+    assert (velocity[1, 0] - velocity[0, 0]) / (2 * speed) == pytest.approx(0.8, abs=2e-3)
+    assert abs(velocity[0, 0] + velocity[1, 0]) < 1e-12 * speed
+    assert np.abs(velocity[:, 1:]).max() < 1e-12  # head on: nothing across the line of centres
+    assert pour.arrays["ints"][:, kernel.BALLS].tolist() == [1, 1]
+
+
+def _elastic_pour_drift(steps_per_collision):
+    """Largest spread of the energy of twelve elastic (e = 1), frictionless, smooth balls
+    poured through a small board into its bins, over the moments no contact is open, in units
+    of the 12 m g H they fall (H: the board and the bins); and the ball-ball contacts made."""
+    smooth = {"restitution": 1.0, "friction": 0.0, "tangential_restitution": -1.0}
+    overrides = {**SMALL, "pour.balls": 12, "pour.feed_rate": "40 / s", "pour.sleep_distance": "0 m",
+                 "dem.steps_per_collision": steps_per_collision,
+                 **{f"{surface}.{key}": value for surface in ("pins", "back_plate", "cover_plate", "walls", "balls")
+                    for key, value in smooth.items()}}
+    config = load_config("njit-90", overrides)
+    pour = Pour.start(config)
+    mass, inertia = config.dem.mass, 0.4 * config.dem.mass * (0.5 * config.board.particle_diameter) ** 2
+    ints = pour.arrays["ints"]
+    while (ints[:, kernel.MODE] == kernel.WAITING).any() and pour.step * pour.dt < 2.0:
+        pour_to_end(pour, pour.step * pour.dt + 0.05)
+    assert (ints[:, kernel.MODE] != kernel.WAITING).all()
+    energies = []
+    step = int(0.002 / pour.dt)
+    for _ in range(400):
+        pour.advance(pour.step + step)
+        touching = (ints[:, kernel.MODE] == kernel.ACTIVE) & (ints[:, kernel.TOUCHING] & 1 == 1)
+        if not touching.any():
+            energies.append(energy(pour, mass, inertia, config.board.gravity()))
+    assert len(energies) > 50
+    fall = config.board.height + config.pour.bin_height
+    return np.ptp(energies) / (12 * mass * config.board.in_plane_gravity() * fall), int(ints[:, kernel.BALLS].sum())
+
+
+def test_frictionless_elastic_pour_conserves_energy():
+    """Each contact starts between two steps, a first-order impulse error of random sign: the
+    energy of an elastic, frictionless pour wanders a little and converges as dt shrinks, as
+    the one-ball kernel's does (tests/test_dem.py)."""
+    coarse, contacts = _elastic_pour_drift(20)
+    fine, _ = _elastic_pour_drift(160)
+    assert contacts > 50, "the test must include ball-ball contacts"
+    assert coarse < 2e-2
+    assert fine < coarse / 4
+
+
+def test_pile_in_a_bin_comes_to_rest():
+    """Balls poured into bins settle: the pour ends 'settled', every ball asleep in a bin, no
+    two overlapping by more than the contact law's usual fraction of a diameter."""
+    config = load_config("njit-90", {**SMALL, "pour.balls": 40, "pour.feed_rate": "30 / s"})
+    pour = Pour.start(config)
+    assert pour_to_end(pour, 20.0) == kernel.SETTLED
+    ints = pour.arrays["ints"]
+    assert (ints[:, kernel.MODE] == kernel.ASLEEP).all()
+    position = pour.positions()
+    d = config.board.particle_diameter
+    assert (position[:, 1] < -config.board.height).all()
+    distances = np.linalg.norm(position[:, None, :] - position[None, :, :], axis=-1)
+    distances[np.diag_indices(len(position))] = np.inf
+    assert distances.min() > 0.99 * d
+    assert np.abs(pour.arrays["state"][:, 3:]).max() == 0.0
+
+
+def test_low_feed_rate_pour_matches_independent_drops():
+    """Balls far apart never meet on the board: their exits have the distribution of the
+    independent drops of `galton run` with the same release (two-sample Kolmogorov-Smirnov),
+    and the bins' counts agree with the drops' exits binned at the dividers (χ²)."""
+    overrides = {"board.rows": 10, "board.width": "8 cm", "pour.bin_height": "8 cm", "pour.balls": 150,
+                 "pour.feed_rate": "2 / s", "pour.release_speed": "0 m/s", "pour.release_offset": "2 mm",
+                 "release.offset": "2 mm", "dem.seed": 3}
+    config = load_config("njit-90", overrides)
+    pour = Pour.start(config)
+    pour_to_end(pour, 150 / 2 + 20)
+    ints = pour.arrays["ints"]
+    exits = pour.arrays["exit_x"][ints[:, kernel.EXIT_STEP] >= 0] - config.board.centre_x
+    assert len(exits) == 150
+    drops = run_dem(config, drops=400, seed=11, histories=False)
+    drop_exits = drops.exit_x.values
+    assert stats.ks_2samp(exits, drop_exits).pvalue > 1e-3
+    from galton.dem.pour_params import bin_edges
+
+    edges = bin_edges(config.board, config.pour.bin_width) - config.board.centre_x
+    rest = pour.positions()[:, 0] - config.board.centre_x
+    poured, _ = np.histogram(rest, edges)
+    dropped, _ = np.histogram(drop_exits, edges)
+    keep = (poured + dropped) >= 5
+    table = np.array([poured[keep], dropped[keep]])
+    assert stats.chi2_contingency(table)[1] > 1e-3
+
+
+def test_resumed_pour_equals_an_unbroken_one(tmp_path):
+    """Saved and loaded halfway, a pour ends bit for bit as one run straight through."""
+    config = load_config("njit-90", {**SMALL, "pour.balls": 25, "pour.feed_rate": "50 / s"})
+    straight = Pour.start(config)
+    pour_to_end(straight, 4.0)
+    broken = Pour.start(config)
+    pour_to_end(broken, 0.7)
+    broken.save(tmp_path / "state.npz")
+    resumed = Pour.start(config)
+    resumed.load_state(tmp_path / "state.npz")
+    pour_to_end(resumed, 4.0)
+    for name in Pour.STATE:
+        np.testing.assert_array_equal(resumed.arrays[name], straight.arrays[name], err_msg=name)
+
+
+def test_run_pour_writes_a_store_and_detects_a_clog(tmp_path):
+    """Bins one ball deep overflow into the board, balls stop leaving it: the pour says
+    'clogged'; its store reopens with frames and per-ball results."""
+    config = load_config("njit-90", {**SMALL, "board.rows": 3, "board.width": "2.5 cm", "pour.balls": 60,
+                                     "pour.feed_rate": "60 / s", "pour.bin_height": "3.2 mm",
+                                     "pour.clog_time": "0.5 s", "pour.frame_interval": "50 ms"})
+    ds = run_pour(config, tmp_path)
+    assert ds.attrs["outcome"] == "clogged"
+    assert (~np.isfinite(ds.exit_time.values)).sum() > 0
+    again = open_pour(tmp_path / "pour.zarr")
+    assert again.sizes["frame"] == ds.sizes["frame"] > 2
+    frame = again.x.values[-1]
+    assert np.isfinite(frame).sum() == int(np.isfinite(ds.release_time.values).sum())
+    assert not (tmp_path / "pour-checkpoint.npz").exists()
+
+
+@pytest.mark.parametrize("arguments, key", [
+    (["--balls", "0"], "pour.balls"),
+    (["--feed-rate=-5/s"], "pour.feed_rate"),
+    (["--set", "pour.bin_width=2mm"], "pour.bin_width"),
+    (["--set", "balls.rolling_viscosity=0.1s/m"], "balls.rolling_viscosity"),
+    (["--set", "pour.feed_rat=3/s"], "pour.feed_rat"),
+])
+def test_bad_pour_input_is_refused_on_one_line(tmp_path, arguments, key):
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "galton", "pour", "--out", str(out), *arguments],
+                            capture_output=True, text=True)
+    assert result.returncode == 2
+    assert key in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
