@@ -298,7 +298,7 @@ def run_pour(config, folder, resume=False, seed=None, progress=False, checkpoint
                  steps=pour.step)
     per_ball = ds.drop_vars([name for name in ds.data_vars if "frame" in ds[name].dims])
     per_ball.attrs = {}
-    per_ball.to_zarr(str(store_path), mode="a")
+    per_ball.to_zarr(str(store_path), mode="a", consolidated=False)
     group = zarr.open_group(str(store_path), mode="r+")
     group.attrs.update(_json_ready(attrs))
     consolidate_store(store_path)
