@@ -16,7 +16,7 @@ def add_commands(commands):
                             "for pour.clog_time while balls remain) or at pour.time_limit. Ctrl-C saves the whole "
                             "state; --resume completes the pour, the same as an unbroken one.")
     add_source(p)
-    p.add_argument("--balls", type=int, help="balls to pour (overrides pour.balls; default 1000)")
+    p.add_argument("--balls", type=int, help="balls to pour (overrides pour.balls; default 500)")
     p.add_argument("--feed-rate", metavar="RATE", help="balls released per second, e.g. 20/s (overrides pour.feed_rate)")
     p.add_argument("--seed", type=int, help="random seed of the releases (overrides dem.seed)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
@@ -29,8 +29,6 @@ def add_commands(commands):
 
 def cmd_pour(args):
     """Run a pour and write its outputs; returns the exit status."""
-    import json
-
     overrides = overrides_of(args.set)
     for key, value in (("pour.balls", args.balls), ("pour.feed_rate", args.feed_rate), ("dem.seed", args.seed)):
         if value is not None:

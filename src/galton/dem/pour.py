@@ -223,7 +223,6 @@ def run_pour(config, folder, resume=False, seed=None, progress=False, checkpoint
         attributes: the provenance, ``outcome`` (settled, clogged or time limit),
         ``end_time_s``, ``wall_time_s``.
     """
-    import xarray as xr
     import zarr
 
     folder = Path(folder)

@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit, prange
 
 from .events import _quadratic_roots, first_crossing, next_contact_time
-from .kernel import N_COLUMNS, N_SLOTS, _contact, _release, board_contacts, board_scalars, surface_rows
+from .kernel import N_SLOTS, _contact, _release, board_contacts, board_scalars, surface_rows
 
 WAITING, FLYING, ACTIVE, ASLEEP = 0, 1, 2, 3
 #: Board contact slots: the one-ball kernel's six, a divider, the bins' floor.
@@ -54,8 +54,9 @@ BOARD_SLOTS = N_SLOTS + 2
 BALL_SLOTS = 12
 #: Steps a flight can be scheduled ahead (the wake calendar's length).
 RING = 1 << 14
-#: Fewest active spheres worth the cores (below, the parallel passes run on one).
-PARALLEL_MIN = 48
+#: Fewest active spheres worth the cores: a parallel region costs ~10-20 µs to start, three a
+#: step; below, the passes run on one core.
+PARALLEL_MIN = 400
 
 # Columns of the per-sphere integer table.
 MODE, ANCHOR, WAKE, QUIET, RELEASED, EXIT_STEP, CELL, CELL_NEXT, CELL_PREV, CAL_NEXT, CAL_PREV, SLOT, PINS, \
@@ -238,7 +239,7 @@ def sphere_forces(i, step, state, board_history, ball_history, partner, ints, he
     """
     x, y, z, vx, vy, vz, wx, wy, wz = (state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5],
                                        state[i, 6], state[i, 7], state[i, 8])
-    mass, k1, inertia = material[0], material[1], material[2]
+    k1, inertia = material[1], material[2]
     radius = board[7]
     fx, fy, fz, tx, ty, tz, in_contact, new_pins = board_and_bins(x, y, z, vx, vy, vz, wx, wy, wz, board_history,
                                                                   i * BOARD_SLOTS, board, bins, material, table, dt)
@@ -442,7 +443,6 @@ def _drift_range(first, stop, active, state, force, dt, mass, inertia):
 def _forces_range(first, stop, active, step, state, force, board_history, ball_history, partner, ints, heads, geometry,
                   bins, grid, material, surface, balls_surface, dt, near):
     board, table, balls = _as_values(geometry, surface, balls_surface)
-    half_over_mass, half_over_inertia = 0.5 * dt / material[0], 0.5 * dt / material[2]
     for a in range(first, stop):
         _update_forces(active[a], step, state, force, board_history, ball_history, partner, ints, heads, board, bins,
                        grid, material, table, balls, dt, near)
@@ -543,7 +543,6 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
     steps_per_frame, sleep_steps, clog_steps = int(settings[5]), int(settings[6]), int(settings[7])
     threads = int(settings[8])
     mass, inertia = material[0], material[2]
-    half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
     gravity = np.array([material[3], material[4], material[5], dt])
     radius = geometry[7]
     near = 2.0 * radius + margin

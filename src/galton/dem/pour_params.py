@@ -79,7 +79,7 @@ class PourParams:
         return (self.balls - 1) / self.feed_rate
 
 
-def make_pour_params(board, dem, balls_material, balls=1000, feed_rate=20.0, release_offset=None, release_speed=None,
+def make_pour_params(board, dem, balls_material, balls=500, feed_rate=20.0, release_offset=None, release_speed=None,
                      bin_width=None, bin_height=None, divider_thickness=None, frame_interval=0.02, time_limit=None,
                      clog_time=20.0, sleep_distance=None, sleep_time=0.1):
     """Check and resolve a pour's settings; defaults: an outlet one pin pitch wide over the
