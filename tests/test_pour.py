@@ -169,6 +169,44 @@ def test_run_pour_writes_a_store_and_detects_a_clog(tmp_path):
     assert not (tmp_path / "pour-checkpoint.npz").exists()
 
 
+class _InterruptAfter:
+    """Stands in for the pour's Ctrl-C handler: 'pressed' once the pour has checked twice."""
+
+    def __init__(self, enabled=True):
+        self.checks = 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    @property
+    def requested(self):
+        self.checks += 1
+        return self.checks > 2
+
+
+def test_interrupted_run_pour_resumes_to_the_same_store(tmp_path, monkeypatch):
+    """Ctrl-C saves the state and the frames so far; --resume completes the pour, whose
+    frames and per-ball results equal an unbroken pour's; a finished pour resumes to itself."""
+    import galton.dem.pour as pour_module
+
+    config = load_config("njit-90", {**SMALL, "pour.balls": 20, "pour.feed_rate": "40 / s",
+                                     "pour.frame_interval": "10 ms"})
+    straight = run_pour(config, tmp_path / "straight")
+    monkeypatch.setattr(pour_module, "_Interrupt", _InterruptAfter)
+    with pytest.raises(pour_module.PourInterrupted):
+        run_pour(config, tmp_path / "broken")
+    assert (tmp_path / "broken" / "pour-checkpoint.npz").exists()
+    monkeypatch.undo()
+    resumed = run_pour(config, tmp_path / "broken", resume=True)
+    for name in ("release_time", "exit_time", "rest_x", "rest_y", "bin", "ball_contacts", "x", "y", "z"):
+        np.testing.assert_array_equal(resumed[name].values, straight[name].values, err_msg=name)
+    again = run_pour(config, tmp_path / "broken", resume=True)
+    np.testing.assert_array_equal(again["x"].values, straight["x"].values)
+
+
 @pytest.mark.parametrize("arguments, key", [
     (["--balls", "0"], "pour.balls"),
     (["--feed-rate=-5/s"], "pour.feed_rate"),

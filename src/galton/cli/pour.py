@@ -1,5 +1,7 @@
 """The ``pour`` command: many balls at once through the board into its bins."""
 
+import sys
+
 from .common import add_source, config_source, load_config, locked_folder, overrides_of
 
 
@@ -42,7 +44,7 @@ def cmd_pour(args):
         try:
             ds = run_pour(config, out, resume=args.resume, progress=not args.no_progress)
         except PourInterrupted as exc:
-            print(f"galton: {exc}")
+            sys.stderr.write(f"galton: {exc}\n")
             return 130
         from ..report import write_pour_outputs
 

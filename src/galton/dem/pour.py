@@ -23,6 +23,7 @@ from ..geometry import board_attrs
 from ..io import atomic_output, consolidate_store, settings_to_toml, software_versions
 from ..rng import MAX_SEED
 from . import pour_kernel as kernel
+from .kernel import N_COLUMNS
 from .pour_params import bin_edges, bins_geometry
 from .runner import _Interrupt, initial_states, kernel_arguments
 
@@ -91,7 +92,7 @@ class Pour:
         ints[:, kernel.PINS] = 0
         ints[:, kernel.BALLS] = 0
         ints[:, kernel.TOUCHING] = 0
-        board_history = np.zeros((n * kernel.BOARD_SLOTS, kernel.N_COLUMNS))
+        board_history = np.zeros((n * kernel.BOARD_SLOTS, N_COLUMNS))
         board_history[:, 4] = -1.0
         counters = np.zeros(kernel.N_COUNTERS, dtype=np.int64)
         counters[kernel.STEP] = -1  # the first release is at step 0
@@ -237,10 +238,13 @@ def run_pour(config, folder, resume=False, seed=None, progress=False, checkpoint
     n = config.pour.balls
     written = 0
     wall_before = 0.0
-    if resume and checkpoint.exists() and store_path.exists():
-        stored = zarr.open_group(str(store_path), mode="r")
-        if stored.attrs.get("config_toml") != attrs["config_toml"] or stored.attrs.get("seed") != seed:
-            raise ConfigError("--resume", str(folder), "the stored pour has another config or seed; use a new --out")
+    stored = zarr.open_group(str(store_path), mode="r") if resume and store_path.exists() else None
+    if stored is not None and (stored.attrs.get("config_toml") != attrs["config_toml"]
+                               or stored.attrs.get("seed") != seed):
+        raise ConfigError("--resume", str(folder), "the stored pour has another config or seed; use a new --out")
+    if stored is not None and "outcome" in stored.attrs:
+        return open_pour(store_path)  # finished: nothing left to do
+    if stored is not None and checkpoint.exists():
         pour.load_state(checkpoint)
         written = int(pour.arrays["counters"][kernel.FRAMES])
         wall_before = float(stored.attrs.get("wall_time_s", 0.0))
