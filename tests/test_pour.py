@@ -167,6 +167,20 @@ def test_run_pour_writes_a_store_and_detects_a_clog(tmp_path):
     frame = again.x.values[-1]
     assert np.isfinite(frame).sum() == int(np.isfinite(ds.release_time.values).sum())
     assert not (tmp_path / "pour-checkpoint.npz").exists()
+    # `galton animate` plays the pour: every released ball drawn in its last frame
+    from PIL import Image
+
+    from galton.animation import BALL
+    from galton.cli import main
+
+    gif = tmp_path / "pour.gif"
+    assert main(["animate", str(tmp_path), "--out", str(gif), "--size", "320x240", "--fps", "4", "--speed", "2",
+                 "--no-progress"]) == 0
+    image = Image.open(gif)
+    image.seek(image.n_frames - 1)
+    pixels = np.asarray(image.convert("RGB")).reshape(-1, 3)
+    ball_pixels = int(np.all(np.abs(pixels.astype(int) - np.array(BALL)) < 40, axis=1).sum())
+    assert ball_pixels > 3 * np.isfinite(frame).sum()
 
 
 class _InterruptAfter:

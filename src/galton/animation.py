@@ -51,6 +51,7 @@ class Tracks:
     lengths: np.ndarray
     exit_x: np.ndarray
     time_unit: str
+    exit_time: np.ndarray = None  # each one's time of leaving the board, from its start (default: its end)
 
     @property
     def durations(self):
@@ -61,6 +62,8 @@ class Tracks:
         """Positions at each drop's own time ``times`` (shape (drops,); NaN before its start
         or after its end), linearly interpolated between samples: (x, y)."""
         index = np.asarray(times, dtype=float) / self.interval
+        # a time on a sample (to rounding) is that sample, the last one included
+        index = np.where(np.abs(index - np.rint(index)) < 1e-9, np.rint(index), index)
         inside = (index >= 0) & (index <= self.lengths - 1)
         low = np.clip(np.floor(np.where(inside, index, 0)).astype(np.int64), 0, self.x.shape[1] - 1)
         high = np.minimum(low + 1, self.lengths - 1)
@@ -93,6 +96,28 @@ def tracks_of(ds, board, drops):
     return Tracks(path, y, 1.0, lengths, path[:, -1].copy(), "row")
 
 
+def tracks_of_pour(ds, balls):
+    """:class:`Tracks` of the first ``balls`` balls of a pour (:func:`galton.dem.pour.open_pour`):
+    each from its release frame to the pour's end (a ball at rest in a bin stays drawn), and
+    the release times (s) to play them at."""
+    count = min(int(balls), int(ds.sizes["ball_id"]))
+    release = ds.release_time.values[:count]
+    interval = float(ds.attrs["frame_interval_s"])
+    frames = int(ds.sizes["frame"])
+    first = np.where(np.isfinite(release), np.ceil(release / interval - 1e-9), frames).astype(np.int64)
+    x_all, y_all = ds.x.values[:, :count].astype(float), ds.y.values[:, :count].astype(float)
+    lengths = np.maximum(frames - first, 0)
+    x = np.full((count, max(int(lengths.max(initial=0)), 1)), np.nan)
+    y = np.full_like(x, np.nan)
+    for i in range(count):
+        x[i, :lengths[i]] = x_all[first[i]:, i]
+        y[i, :lengths[i]] = y_all[first[i]:, i]
+    exit_time = ds.exit_time.values[:count] - first * interval
+    exit_x = ds.exit_x.values[:count] + ds.attrs["centre_x_m"]
+    return Tracks(x, y, interval, lengths, exit_x, "s", np.where(np.isfinite(exit_time), exit_time, np.inf)), \
+        first * interval
+
+
 @dataclass(frozen=True)
 class Schedule:
     """When each drop enters, and how simulated time maps to the video's.
@@ -118,14 +143,14 @@ class Schedule:
         return frame * self.speed / self.fps
 
 
-def schedule(tracks, stagger, speed, fps, duration=None, max_frames=20_000):
-    """Releases ``stagger`` apart; enough frames for the last drop to leave (plus a second),
-    or ``duration`` seconds of video. Refuses (ConfigError) a video longer than
-    ``max_frames`` frames."""
+def schedule(tracks, stagger, speed, fps, duration=None, max_frames=20_000, release=None):
+    """Releases ``stagger`` apart (or at the times ``release``, s: a pour's); enough frames
+    for the last drop to leave (plus a second), or ``duration`` seconds of video. Refuses
+    (ConfigError) a video longer than ``max_frames`` frames."""
     for key, value in (("--stagger", stagger), ("--speed", speed), ("--fps", fps)):
         if not np.isfinite(value) or value < 0 or (value == 0 and key != "--stagger"):
             raise ConfigError(key, value, "must be a positive number" + (" or 0" if key == "--stagger" else ""))
-    release = np.arange(len(tracks.lengths)) * float(stagger)
+    release = np.arange(len(tracks.lengths)) * float(stagger) if release is None else np.asarray(release, float)
     end = float(np.max(release + tracks.durations, initial=0.0))
     seconds = end / speed + 1.0 if duration is None else float(duration)
     frames = int(np.ceil(seconds * fps)) + 1
@@ -154,19 +179,23 @@ class Layout:
         return self.left + x * self.scale, self.top + (self.top_y - y) * self.scale
 
 
-def layout(board, size, release_height=0.0):
+def layout(board, size, release_height=0.0, bins=None):
     """Fit the board (from a little above the release to its exit line) and a histogram band
     under it into a frame of ``size`` = (width, height) pixels; one bin per pin pitch, centred
-    on the last row's pins, as the slots under a real board."""
+    on the last row's pins, as the slots under a real board. A pour's ``bins`` (edges (m),
+    floor y (m)) are drawn to scale under the board instead of the band."""
     width, height = size
-    band = int(0.22 * height)
+    band = int(0.22 * height) if bins is None else 0
     top_y = board.contact_distance + release_height + 2 * board.particle_diameter
-    span_y = top_y + board.height + board.contact_distance
+    span_y = top_y + (board.height + board.contact_distance if bins is None else -bins[1])
     text = max(170, int(0.22 * width))  # the clock's column, right of the board
     scale = min((height - band - 30) / span_y, (width - text - 20) / board.width)
     left = 0.5 * (width - text - board.width * scale) + 10
     top = 15.0
     histogram_top = int(top + span_y * scale) + 8
+    if bins is not None:
+        return Layout(width, height, scale, left, top, top_y, np.asarray(bins[0]), int(top + span_y * scale),
+                      int(top + span_y * scale))
     return Layout(width, height, scale, left, top, top_y, board.slot_edges(), histogram_top, height - 22)
 
 
@@ -177,9 +206,10 @@ def slot_of(edges, x):
     return np.where((index >= 0) & (index < len(edges) - 1), index, -1)
 
 
-def background(board, frame_layout):
+def background(board, frame_layout, dividers=None):
     """The frame's still part (pins, walls, the slots' dividers) as an RGB array
-    (height, width, 3), drawn once (by :func:`galton.plot.still_image`)."""
+    (height, width, 3), drawn once (by :func:`galton.plot.still_image`); a pour's
+    ``dividers`` ((x (m), their top y (m), their thickness (m))) to scale down to its floor."""
     from .plot import still_image
 
     lay = frame_layout
@@ -191,7 +221,12 @@ def background(board, frame_layout):
     bottom = lay.histogram_bottom
     lines = [(x, y_top, x, bottom, 1.5) for x in wall_x] + [(wall_x[0], bottom, wall_x[1], bottom, 1.0)]
     bin_x, _ = lay.pixels(lay.bins, np.zeros(len(lay.bins)))
-    lines += [(x, bottom - 6, x, bottom, 0.6) for x in bin_x[(bin_x > wall_x[0]) & (bin_x < wall_x[1])]]
+    inside = (bin_x > wall_x[0]) & (bin_x < wall_x[1])
+    if dividers is None:
+        lines += [(x, bottom - 6, x, bottom, 0.6) for x in bin_x[inside]]
+    else:
+        _, top = lay.pixels(0.0, dividers[1])
+        lines += [(x, top, x, bottom, max(dividers[2] * lay.scale, 0.8)) for x in bin_x[inside]]
     return still_image((lay.width, lay.height), np.column_stack([px, py]), radius, lines, BACKGROUND, PIN, WALL)
 
 
@@ -216,15 +251,18 @@ def stamp_discs(image, columns, rows, radius, colour):
 class Renderer:
     """Frames of one animation: ``frame(k)`` is the RGB array (height, width, 3) of frame k."""
 
-    def __init__(self, board, tracks, plan, size=(1280, 720), title=""):
+    def __init__(self, board, tracks, plan, size=(1280, 720), title="", bins=None):
+        """``bins``: a pour's (edges (m), floor y, divider top y, divider thickness (m)), drawn
+        to scale under the board, where its balls come to rest (no histogram band)."""
         self.board, self.tracks, self.plan = board, tracks, plan
         start = tracks.y[:, 0]
         release_height = float(np.nanmax(start) - board.contact_distance) if len(start) else 0.0
-        self.layout = layout(board, size, max(release_height, 0.0))
-        self.still = background(board, self.layout)
+        self.pour = bins is not None
+        self.layout = layout(board, size, max(release_height, 0.0), None if bins is None else (bins[0], bins[1]))
+        self.still = background(board, self.layout, None if bins is None else (bins[0], bins[2], bins[3]))
         self.ball_radius = max(0.5 * board.particle_diameter * self.layout.scale, 2.2)  # a disc, not a cross
         self.exit_bin = slot_of(self.layout.bins, tracks.exit_x)
-        self.exit_time = plan.release + tracks.durations
+        self.exit_time = plan.release + (tracks.durations if tracks.exit_time is None else tracks.exit_time)
         self.title = title
         self._font = None
         # The bars' scale: the tallest bin of the final histogram fills the band.
@@ -239,10 +277,13 @@ class Renderer:
         """Frame ``k`` as an RGB uint8 array."""
         t = self.plan.simulated_time(k)
         image = self.still.copy()
-        x, y = self.tracks.at(t - self.plan.release)
+        # a pour's balls stay where they came to rest after its last frame
+        shown = min(t, float(np.max(self.plan.release + self.tracks.durations, initial=0.0))) if self.pour else t
+        x, y = self.tracks.at(shown - self.plan.release)
         columns, rows = self.layout.pixels(x, y)
         stamp_discs(image, columns, rows, self.ball_radius, np.array(BALL, dtype=np.uint8))
-        self._draw_histogram(image, self.counts(t))
+        if not self.pour:  # a pour's bins fill with its balls
+            self._draw_histogram(image, self.counts(t))
         self._draw_text(image, t)
         return image
 

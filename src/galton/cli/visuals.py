@@ -17,12 +17,14 @@ def add_commands(commands):
                             description="Animate a finished run: the board to scale, --drops drops released "
                             "--stagger apart so that it looks poured, each moving as it was simulated (DEM: "
                             "its sampled history; map: row by row), the exit histogram filling in under the board, "
-                            "a clock. The file name chooses the format: .mp4 (H.264), .gif, .webp, or .pvd (a "
-                            "ParaView time series: one .vtu of the balls per --step). Written whole or not at all.")
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `galton run` or `galton map` (with "
-                   "trajectories)")
+                            "a clock. A folder of `galton pour` plays the pour itself: every ball at its own "
+                            "release, colliding, coming to rest in the bins under the board. The file name chooses "
+                            "the format: .mp4 (H.264), .gif, .webp, or .pvd (a ParaView time series: one .vtu of the "
+                            "balls per --step). Written whole or not at all.")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `galton run`, `galton map` (with "
+                   "trajectories) or `galton pour`")
     p.add_argument("--out", help="the file to write (default RUN_DIR/animation.mp4)")
-    p.add_argument("--drops", type=int, default=200, help="drops shown (the run's first; default 200)")
+    p.add_argument("--drops", type=int, help="drops shown (the run's first; default 200; a pour: every ball)")
     p.add_argument("--stagger", help="time between releases: DEM a time (default 0.05s), map rows (default 0.1)")
     p.add_argument("--speed", type=float, help="simulated time per second of video: DEM seconds (default 1, real "
                    "time; 0.25 is slowed 4x), map rows (default 20)")
@@ -84,12 +86,15 @@ def cmd_animate(args):
     suffix = out.suffix.lower()
     if suffix not in ANIMATION_SUFFIXES:
         raise ConfigError("--out", str(out), f"the suffix chooses the format: one of {', '.join(ANIMATION_SUFFIXES)}")
-    if args.drops < 1:
+    if args.drops is not None and args.drops < 1:
         raise ConfigError("--drops", args.drops, "must be positive")
     if not out.parent.exists():
         raise ConfigError("--out", str(out), "its folder does not exist")
     size = _size(args.size, suffix)
     fps = args.fps if args.fps is not None else (30.0 if suffix in (".mp4", ".pvd") else 15.0)
+    if (folder / "pour.zarr").exists():
+        return _animate_pour(args, folder, out, suffix, size, fps)
+    args.drops = 200 if args.drops is None else args.drops
     ds, board = _run_and_board(folder)
     dem = ds.attrs["model"] == "dem"
     stagger = _time_option("--stagger", args.stagger, dem, 0.05, 0.1)
@@ -109,6 +114,34 @@ def cmd_animate(args):
     renderer = Renderer(board, tracks, plan, size, title)
     frames = write_video(renderer, out, progress=not args.no_progress)
     print(f"{len(tracks.lengths)} drops, {frames} frames ({frames / fps:.1f} s at {fps:g} fps, {size[0]}x{size[1]}): "
+          f"wrote {out}")
+    return 0
+
+
+def _animate_pour(args, folder, out, suffix, size, fps):
+    """`galton animate` of a pour's folder: its frames, every ball from its own release."""
+    import numpy as np
+
+    from ..animation import Renderer, schedule, tracks_of_pour, write_time_series, write_video
+    from ..config import config_from_toml
+    from ..dem.pour import open_pour
+
+    ds = open_pour(folder / "pour.zarr")
+    if "outcome" not in ds.attrs:
+        raise ConfigError("RUN_DIR", str(folder), "the pour is not finished: complete it with `galton pour --resume`")
+    board = config_from_toml(ds.attrs["config_toml"]).board
+    tracks, release = tracks_of_pour(ds, args.drops or ds.sizes["ball_id"])
+    plan = schedule(tracks, 0.0, args.speed or 1.0, fps, args.duration, release=release)
+    if suffix == ".pvd":
+        step = _time_option("--step", args.step, True, ds.attrs["frame_interval_s"], 1.0)
+        count = write_time_series(tracks, plan, board, out, step)
+        print(f"{len(tracks.lengths)} balls in {count} time steps: wrote {out} (open it in ParaView and press play)")
+        return 0
+    edges = np.asarray(ds.attrs["bin_edges_m"])
+    bins = (edges, ds.attrs["bin_floor_m"], ds.attrs["divider_top_m"], ds.attrs["divider_thickness_m"])
+    renderer = Renderer(board, tracks, plan, size, f"{ds.attrs.get('config_name', '')}: pour", bins=bins)
+    frames = write_video(renderer, out, progress=not args.no_progress)
+    print(f"{len(tracks.lengths)} balls, {frames} frames ({frames / fps:.1f} s at {fps:g} fps, {size[0]}x{size[1]}): "
           f"wrote {out}")
     return 0
 
