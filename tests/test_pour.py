@@ -235,3 +235,24 @@ def test_bad_pour_input_is_refused_on_one_line(tmp_path, arguments, key):
     assert result.returncode == 2
     assert key in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_feed_rate_study_pours_each_rate_once_and_reuses_them(tmp_path):
+    """`galton study feed-rate`: a pour per rate in its own folder, the table and the figure;
+    run again, it reuses the finished pours (same numbers, no new simulation)."""
+    import xarray as xr
+
+    from galton.cli import main
+
+    arguments = ["study", "feed-rate", "--rates", "20/s,80/s", "--balls", "8", "--set", "board.rows=6",
+                 "--set", "board.width=4cm", "--set", "pour.bin_height=2cm", "--out", str(tmp_path), "--no-progress"]
+    assert main(arguments) == 0
+    study = xr.open_dataset(tmp_path / "feed_rate.nc")
+    assert study.rate.values.tolist() == [20.0, 80.0]
+    assert (study.feed_rate_realised.values <= study.rate.values + 1e-9).all()
+    assert np.isfinite(study.exit_sigma.values).all() and (study.outcome.values == "settled").all()
+    assert (tmp_path / "feed_rate.png").stat().st_size > 10_000 and (tmp_path / "rate-80" / "pour.zarr").exists()
+    stamp = (tmp_path / "rate-20" / "pour.zarr" / "zarr.json").stat().st_mtime
+    assert main(arguments) == 0
+    assert (tmp_path / "rate-20" / "pour.zarr" / "zarr.json").stat().st_mtime == stamp
+    np.testing.assert_array_equal(xr.open_dataset(tmp_path / "feed_rate.nc").exit_sigma.values, study.exit_sigma.values)

@@ -464,3 +464,27 @@ def plot_pour(ds, axes=None):
     ax.set_ylabel("balls per second")
     ax.legend(fontsize="small")
     return axes
+
+
+def plot_feed_rate(study, axes=None):
+    """The feed-rate study: exit σ and the mean residence time (95 % bars) against the
+    realised feed rate; a clogged pour marked."""
+    if axes is None:
+        fig = Figure(figsize=(6.4, 6.0), dpi=100, layout="constrained")
+        axes = list(fig.subplots(2, 1, sharex=True))
+    rate = study.feed_rate_realised.values
+    clogged = study.outcome.values == "clogged"
+    for ax, name, scale, label in ((axes[0], "exit_sigma", 100, "exit σ (cm)"),
+                                   (axes[1], "residence_mean", 1, "mean residence time (s)")):
+        error = study[name.replace("_mean", "") + "_se"].values if name == "exit_sigma" else study.residence_se.values
+        ax.errorbar(rate, study[name].values * scale, yerr=1.96 * error * scale, marker="o", capsize=3)
+        if clogged.any():
+            ax.plot(rate[clogged], study[name].values[clogged] * scale, "rx", ms=10, label="clogged")
+            ax.legend(fontsize="small")
+        ax.set_ylabel(label)
+    axes[1].set_xlabel("feed rate realised (balls/s)")
+    axes[1].set_xscale("log")
+    axes[1].set_xticks(rate, [f"{value:.3g}" for value in rate])
+    axes[1].set_xticks([], minor=True)
+    axes[0].set_title(f"{study.attrs['balls']} balls per pour, {study.attrs['config_name']}")
+    return axes

@@ -28,6 +28,20 @@ def add_commands(commands):
     add_cluster_options(p)
     p.set_defaults(func=cmd_study_sensitivity)
 
+    p = studies.add_parser("feed-rate", help="pours at several feed rates: spread and residence against the rate",
+                           description="One pour (`galton pour`) per feed rate, each in its own folder under --out "
+                           "(rate-R), reused when the study is run again; writes feed_rate.csv, feed_rate.nc and "
+                           "feed_rate.png (exit σ and the mean residence time, 95 %% bars, against the realised "
+                           "feed rate; clogged pours marked).")
+    add_source(p)
+    p.add_argument("--rates", default="1/s,5/s,20/s", help="feed rates with units, comma-separated "
+                   "(default 1/s,5/s,20/s)")
+    p.add_argument("--balls", type=int, help="balls per pour (overrides pour.balls)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a config override, e.g. pour.bin_height=10cm")
+    p.add_argument("--out", help="output folder (default out/feed-rate-NAME)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_study_feed_rate)
+
     p = studies.add_parser("height", help="the board at 1h, 2h, ... rows: does σ² grow as H?",
                            description="Run one ensemble per board height (multiples of the base board's rows; "
                            "the width grows as sqrt(multiple) so the walls stay as far from the spread) and report "
@@ -181,4 +195,36 @@ def cmd_study_reference(args):
     reused = sum(1 for entry in outcome.values() if entry["reused"])
     print(f"reference study: {len(outcome)} parts ({reused} reused) in {time.perf_counter() - started:.0f} s; "
           f"open {out / 'report' / 'report.html'}")
+    return 0
+
+
+def cmd_study_feed_rate(args):
+    """One pour per feed rate; the table and the figure."""
+    from .common import to_si
+
+    overrides = overrides_of(args.set)
+    if args.balls is not None:
+        overrides["pour.balls"] = args.balls
+    config = load_config(config_source(args), overrides)
+    rates = [to_si("--rates", text.strip(), "rate") for text in args.rates.split(",") if text.strip()]
+    if len(rates) < 2 or min(rates) <= 0:
+        raise ConfigError("--rates", args.rates, "give at least two positive feed rates, e.g. 1/s,5/s,20/s")
+    with locked_folder(args.out or f"out/feed-rate-{config.name}", "feed-rate") as out:
+        from .. import io, plot
+        from ..studies.feed_rate import feed_rate_study
+
+        study = feed_rate_study(config, rates, out, progress=not args.no_progress)
+        with io.atomic_output(out / "feed_rate.nc") as temporary:
+            study.to_netcdf(temporary)
+        table = study.drop_vars("outcome").to_dataframe()
+        table["outcome"] = study.outcome.values
+        io.write_text_atomic(out / "feed_rate.csv", table.to_csv())
+        plot.save(plot.plot_feed_rate(study)[0], out / "feed_rate.png")
+    for rate in study.rate.values:
+        point = study.sel(rate=rate)
+        print(f"{rate:g}/s (fed at {float(point.feed_rate_realised):.2f}/s): exit σ = "
+              f"{float(point.exit_sigma) * 100:.2f} ± {1.96 * float(point.exit_sigma_se) * 100:.2f} cm, residence "
+              f"{float(point.residence_mean):.2f} ± {1.96 * float(point.residence_se):.2f} s, "
+              f"{str(point.outcome.values)}")
+    print(f"wrote {out}")
     return 0
