@@ -9,7 +9,6 @@ every ball's position in a Zarr store as they come, the per-ball results at the 
 """
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +24,7 @@ from ..rng import MAX_SEED
 from . import pour_kernel as kernel
 from .kernel import N_COLUMNS
 from .pour_params import bin_edges, bins_geometry
-from .runner import _Interrupt, initial_states, kernel_arguments
+from .runner import _Interrupt, _json_ready, initial_states, kernel_arguments
 
 #: Outcomes of a pour, as :func:`galton.dem.pour_kernel.advance` reports them.
 OUTCOMES = {kernel.SETTLED: "settled", kernel.CLOGGED: "clogged", kernel.REACHED_STOP: "time limit"}
@@ -77,7 +76,7 @@ class Pour:
         size = 2 * d + 2 * skin + margin
         x0, y0 = -size, floor_y - size
         top = float(np.max(initial[:, 1])) + size
-        columns = int(np.ceil((board.width + 2 * size - x0 * 0) / size)) + 1
+        columns = int(np.ceil((board.width + 2 * size) / size)) + 1
         rows = int(np.ceil((top - y0) / size)) + 1
         grid = np.array([x0, y0, size, columns, rows], dtype=float)
         sleep_steps = max(1, int(round(pour.sleep_time / dem.time_step)))
@@ -128,28 +127,28 @@ class Pour:
                                   b["scratch"], b["frames"], b["geometry"], b["bins"], b["grid"], b["material"],
                                   b["surface"], b["balls_surface"], b["settings"], int(stop_step)))
 
+    def _flights(self):
+        """(which balls fly, their time since take-off (s) as a column, gravity (m/s²))."""
+        ints = self.arrays["ints"]
+        flying = ints[:, kernel.MODE] == kernel.FLYING
+        return flying, ((self.step - ints[flying, kernel.ANCHOR]) * self.dt)[:, None], self.inputs["material"][3:6]
+
     def positions(self):
         """Every ball's position now (m), shape (n, 3): NaN before release, a flying one on
         its parabola."""
-        a = self.arrays
-        state, ints = a["state"], a["ints"]
+        state = self.arrays["state"]
         out = state[:, :3].copy()
-        flying = ints[:, kernel.MODE] == kernel.FLYING
-        t = ((self.step - ints[flying, kernel.ANCHOR]) * self.dt)[:, None]
-        g = self.inputs["material"][3:6]
+        flying, t, g = self._flights()
         out[flying] = state[flying, :3] + t * (state[flying, 3:6] + 0.5 * g * t)
-        out[ints[:, kernel.MODE] == kernel.WAITING] = np.nan
+        out[self.arrays["ints"][:, kernel.MODE] == kernel.WAITING] = np.nan
         return out
 
     def velocities(self):
         """Every ball's velocity (m/s) and angular velocity (rad/s) now, shape (n, 6)."""
-        a = self.arrays
-        state, ints = a["state"], a["ints"]
-        out = state[:, 3:9].copy()
-        flying = ints[:, kernel.MODE] == kernel.FLYING
-        t = ((self.step - ints[flying, kernel.ANCHOR]) * self.dt)[:, None]
-        out[flying, :3] += t * self.inputs["material"][3:6]
-        out[ints[:, kernel.MODE] == kernel.WAITING] = np.nan
+        out = self.arrays["state"][:, 3:9].copy()
+        flying, t, g = self._flights()
+        out[flying, :3] += t * g
+        out[self.arrays["ints"][:, kernel.MODE] == kernel.WAITING] = np.nan
         return out
 
     def save(self, path):
@@ -345,10 +344,6 @@ def open_pour(store):
     ds = xr.open_zarr(str(store), consolidated=True)
     frames = ds.sizes.get("frame", 0)
     return ds.assign_coords(time=("frame", np.arange(frames) * ds.attrs["frame_interval_s"], {"units": "s"}))
-
-
-def _json_ready(attrs):
-    return json.loads(json.dumps(attrs, default=lambda value: value.item() if hasattr(value, "item") else str(value)))
 
 
 def _progress(total, initial, enabled):

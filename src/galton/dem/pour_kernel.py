@@ -304,19 +304,6 @@ def sphere_forces(i, step, state, board_history, ball_history, partner, ints, he
 
 
 @njit(cache=True, inline="always")
-def _kick_drift(i, state, force, half_over_mass, half_over_inertia, dt):
-    state[i, 3] += half_over_mass * force[i, 0]
-    state[i, 4] += half_over_mass * force[i, 1]
-    state[i, 5] += half_over_mass * force[i, 2]
-    state[i, 6] += half_over_inertia * force[i, 3]
-    state[i, 7] += half_over_inertia * force[i, 4]
-    state[i, 8] += half_over_inertia * force[i, 5]
-    state[i, 0] += dt * state[i, 3]
-    state[i, 1] += dt * state[i, 4]
-    state[i, 2] += dt * state[i, 5]
-
-
-@njit(cache=True, inline="always")
 def _kick(i, state, force, half_over_mass, half_over_inertia):
     state[i, 3] += half_over_mass * force[i, 0]
     state[i, 4] += half_over_mass * force[i, 1]
@@ -324,6 +311,14 @@ def _kick(i, state, force, half_over_mass, half_over_inertia):
     state[i, 6] += half_over_inertia * force[i, 3]
     state[i, 7] += half_over_inertia * force[i, 4]
     state[i, 8] += half_over_inertia * force[i, 5]
+
+
+@njit(cache=True, inline="always")
+def _kick_drift(i, state, force, half_over_mass, half_over_inertia, dt):
+    _kick(i, state, force, half_over_mass, half_over_inertia)
+    state[i, 0] += dt * state[i, 3]
+    state[i, 1] += dt * state[i, 4]
+    state[i, 2] += dt * state[i, 5]
 
 
 @njit(cache=True, inline="always")

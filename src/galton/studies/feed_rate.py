@@ -23,33 +23,27 @@ def feed_rate_study(config, rates, folder, progress=False):
         ``ball_contacts_mean``, ``outcome`` (settled, clogged or time limit), ``wall_time``
         (s).
     """
-    import dataclasses
+    import copy
 
     import xarray as xr
 
     from ..analysis.pour import pour_summary
-    from ..dem.pour import open_pour, run_pour
-    from ..dem.pour_params import make_pour_params
+    from ..config import build_config
+    from ..dem.pour import run_pour
 
     rates = np.asarray(sorted(set(float(rate) for rate in rates)))
     if len(rates) < 2 or (rates <= 0).any():
         raise ConfigError("--rates", list(rates), "give at least two positive feed rates")
     rows = []
     for rate in rates:
-        pour = make_pour_params(config.board, config.dem, config.balls,
-                                **{**{k: getattr(config.pour, k) for k in ("balls", "release_offset", "release_speed",
-                                                                          "bin_width", "bin_height",
-                                                                          "divider_thickness", "frame_interval",
-                                                                          "clog_time", "sleep_distance",
-                                                                          "sleep_time")},
-                                   "feed_rate": float(rate)})
-        settings = {**config.settings, "pour": {**config.settings.get("pour", {}), "feed_rate": f"{rate:g} / s"}}
-        point = dataclasses.replace(config, pour=pour, settings=settings)
+        # the same config but the rate, from its own settings (so its time limit follows, and
+        # its record says the rate)
+        settings = copy.deepcopy(config.settings)
+        settings.setdefault("pour", {})["feed_rate"] = f"{float(rate)!r} / s"
         where = Path(folder) / f"rate-{rate:g}"
         where.mkdir(parents=True, exist_ok=True)
-        store = where / "pour.zarr"
-        done = store.exists() and "outcome" in open_pour(store).attrs
-        ds = open_pour(store) if done else run_pour(point, where, resume=True, progress=progress)
+        # a finished pour of this config is returned as it is; one of another config refused
+        ds = run_pour(build_config(settings, config.name), where, resume=True, progress=progress)
         summary = pour_summary(ds)
         n = max(summary["exited"], 2)
         rows.append((summary["feed_rate_realised_per_s"], summary["exit_sigma_m"],
