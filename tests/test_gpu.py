@@ -47,8 +47,71 @@ print(json.dumps(out))
 """
 
 
-def _compare(env):
-    done = subprocess.run([sys.executable, "-c", COMPARE], env=env, capture_output=True, text=True, timeout=600)
+#: The pour's GPU launches against the CPU kernel: a head-on collision without gravity, and
+#: three balls in the bins (the floor, a divider, one onto another, one released later).
+POUR_COMPARE = r"""
+import json
+import numpy as np
+import galton
+from galton.dem import pour_kernel as kernel
+from galton.dem.pour import Pour
+
+config = galton.load_config("njit-90", {"board.rows": 6, "board.width": "4 cm", "pour.bin_height": "2 cm",
+                                         "release.spin": "0 rad/s", "balls.restitution": 0.8})
+board = config.board
+radius = 0.5 * board.particle_diameter
+z = 0.5 * board.plate_gap
+out = {}
+
+def run(initial, release_steps, gravity, steps):
+    runs = {}
+    for device in ("gpu", "cpu"):
+        pour = Pour.start(config, initial=initial, release_steps=release_steps, gravity=gravity, device=device)
+        while pour.advance(steps) == kernel.BUFFER_FULL:
+            pass
+        runs[device] = pour
+    return runs
+
+# Head on, no gravity: 0.1 mm apart, closing at 0.4 m/s.
+initial = np.zeros((2, 9))
+initial[:, 1], initial[:, 2] = 0.02, z
+initial[0, 0], initial[1, 0] = board.centre_x - radius - 5e-5, board.centre_x + radius + 5e-5
+initial[0, 3], initial[1, 3] = 0.2, -0.2
+runs = run(initial, np.zeros(2, dtype=np.int64), [0.0, 0.0, 0.0], 400)
+v = {d: runs[d].velocities() for d in runs}
+out["head_on"] = {"restitution": float((v["gpu"][1, 0] - v["gpu"][0, 0]) / 0.4),
+                  "momentum": float(abs(v["gpu"][0, 0] + v["gpu"][1, 0])),
+                  "difference": float(np.abs(v["gpu"] - v["cpu"]).max()),
+                  "balls": runs["gpu"].arrays["ints"][:, kernel.BALLS].tolist()}
+# Three balls dropped into the bins: the floor, a divider, each other; the third released later.
+floor = runs["gpu"].inputs["bins"][3]
+first = runs["gpu"].inputs["bins"][1]
+half = runs["gpu"].inputs["bins"][5]
+initial = np.zeros((3, 9))
+initial[:, 2] = z
+initial[0, :2] = first - 2.5 * radius, floor + radius + 1e-5
+initial[1, :2] = first - 2.5 * radius + 2e-4, floor + 3 * radius + 1.1e-4
+initial[1, 4], initial[1, 8] = -0.3, 2.0
+initial[2, :2] = first + radius + half + 5e-5, floor + 5 * radius
+initial[2, 3] = -0.1
+runs = run(initial, np.array([0, 0, 150]), None, 500)
+gpu, cpu = runs["gpu"], runs["cpu"]
+counts = (kernel.RELEASED, kernel.BALLS, kernel.PINS, kernel.EXIT_STEP)
+out["bins"] = {"difference": float(np.abs(gpu.positions() - cpu.positions()).max()),
+               "velocity_difference": float(np.abs(gpu.velocities() - cpu.velocities()).max()),
+               "released": gpu.arrays["ints"][:, kernel.RELEASED].tolist(),
+               "same_counts": bool(np.array_equal(gpu.arrays["ints"][:, counts], cpu.arrays["ints"][:, counts])),
+               "ball_contacts": gpu.arrays["ints"][:, kernel.BALLS].tolist(),
+               "divider": bool(gpu.velocities()[2, 0] > 0.0),
+               "moved": float(np.abs(gpu.positions() - initial[:, :3]).max()),
+               "frames_equal": bool(np.allclose(gpu.inputs["frames"], cpu.inputs["frames"], atol=1e-9,
+                                                equal_nan=True))}
+print(json.dumps(out))
+"""
+
+
+def _compare(env, script=COMPARE):
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -61,6 +124,28 @@ def test_gpu_kernels_under_the_cuda_simulator_give_the_cpu_results():
         assert entry["exited"] == 6 and entry["pin_contacts"] >= 4  # drops that met pins and left
         assert entry["same_counts"] and entry["exit_difference_m"] == 0.0 and entry["history_difference_m"] == 0.0
     assert result["map"]["same_regimes"] and result["map"]["exit_difference_m"] == 0.0
+
+
+def test_pour_gpu_launches_under_the_cuda_simulator_give_the_cpu_pour_to_rounding():
+    """One thread per ball, every ball stepped (galton.dem.pour_gpu), against the CPU kernel,
+    which flies and steps the same balls: the same contacts and releases, positions to
+    rounding (the flights' parabolas and the summation order of the forces differ)."""
+    pytest.importorskip("numba.cuda")
+    result = _compare({**os.environ, "NUMBA_ENABLE_CUDASIM": "1"}, POUR_COMPARE)
+    head_on, bins = result["head_on"], result["bins"]
+    assert head_on["restitution"] == pytest.approx(0.8, abs=2e-3) and head_on["momentum"] < 1e-12
+    assert head_on["balls"] == [1, 1] and head_on["difference"] < 1e-10
+    assert bins["same_counts"] and bins["released"][2] >= 150
+    assert min(bins["ball_contacts"]) >= 1 and bins["divider"]
+    assert bins["moved"] > 1e-3 and bins["difference"] < 1e-12 and bins["velocity_difference"] < 1e-8
+    assert bins["frames_equal"]
+
+
+@pytest.mark.skipif(not gpu_available() or os.environ.get("NUMBA_ENABLE_CUDASIM") == "1", reason="no CUDA GPU here")
+def test_pour_gpu_on_the_device_agrees_with_the_cpu():
+    result = _compare(dict(os.environ), POUR_COMPARE)
+    assert result["head_on"]["difference"] < 1e-8 and result["bins"]["same_counts"]
+    assert result["bins"]["difference"] < 1e-9
 
 
 @pytest.mark.skipif(not gpu_available() or os.environ.get("NUMBA_ENABLE_CUDASIM") == "1", reason="no CUDA GPU here")
@@ -122,6 +207,17 @@ def test_gpu_kernels_compile_to_ptx(monkeypatch):
                      int8[::1], float64[:, ::1])
     ptx, _ = cuda.compile_ptx(map_gpu._run_map_gpu.py_func, map_signature, cc=(8, 0))
     assert ".entry" in ptx
+    from galton.dem import pour_gpu
+
+    f2, i2, f1, i1, f8, i8 = float64[:, ::1], int64[:, ::1], float64[::1], int64[::1], float64, int64
+    pour = {"_drift_and_link": (f2, f2, i2, i2, i1, f1, f1, f8, i8),
+            "_forces": (f2, f2, f2, f2, i1, i2, i2, f1, f1, f1, f1, f2, f1, f8, f8, i8),
+            "_kick_and_account": (f2, f2, i2, f1, f2, i1, f1, f1, i8),
+            "_release": (f2, f2, f2, f2, i1, i2, i2, i1, i1, f1, f1, f1, f1, f2, f1, f8, f8, i8),
+            "_write_frame": (f2, i2, float32[:, :, ::1], i8)}
+    for name, signature in pour.items():
+        ptx, _ = cuda.compile_ptx(getattr(pour_gpu, name).py_func, signature, cc=(8, 0))
+        assert ".entry" in ptx, name
 
 
 def test_gpu_run_where_there_is_none_is_refused_before_anything_is_made(tmp_path, capsys):

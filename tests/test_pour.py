@@ -10,9 +10,11 @@ import pytest
 from scipy import stats
 
 from galton import load_config
+from galton.errors import ConfigError
 from galton.dem import pour_kernel as kernel
 from galton.dem.pour import Pour, open_pour, run_pour
 from galton.dem.runner import run_dem
+from galton.resources import gpu_available
 
 SMALL = {"board.rows": 6, "board.width": "4 cm", "pour.bin_height": "2 cm", "release.spin": "0 rad/s"}
 
@@ -167,6 +169,14 @@ def test_run_pour_writes_a_store_and_detects_a_clog(tmp_path):
     frame = again.x.values[-1]
     assert np.isfinite(frame).sum() == int(np.isfinite(ds.release_time.values).sum())
     assert not (tmp_path / "pour-checkpoint.npz").exists()
+    # resumed, the finished pour is returned as it is; a store made when a setting resolved
+    # otherwise (a default changed between versions) is refused, not reused
+    assert run_pour(config, tmp_path, resume=True).attrs["wall_time_s"] == ds.attrs["wall_time_s"]
+    import zarr
+
+    zarr.open_group(str(tmp_path / "pour.zarr"), mode="r+").attrs["sleep_time_s"] = 0.1
+    with pytest.raises(ConfigError, match="settings"):
+        run_pour(config, tmp_path, resume=True)
     # `galton animate` plays the pour: every released ball drawn in its last frame
     from PIL import Image
 
@@ -227,6 +237,7 @@ def test_interrupted_run_pour_resumes_to_the_same_store(tmp_path, monkeypatch):
     (["--set", "pour.bin_width=2mm"], "pour.bin_width"),
     (["--set", "balls.rolling_viscosity=0.1s/m"], "balls.rolling_viscosity"),
     (["--set", "pour.feed_rat=3/s"], "pour.feed_rat"),
+    pytest.param(["--device", "gpu"], "dem.device", marks=pytest.mark.skipif(gpu_available(), reason="a GPU is here")),
 ])
 def test_bad_pour_input_is_refused_on_one_line(tmp_path, arguments, key):
     out = tmp_path / "out"

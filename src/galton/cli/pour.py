@@ -2,6 +2,7 @@
 
 import sys
 
+from ..choices import DEVICES
 from .common import add_source, config_source, load_config, locked_folder, overrides_of
 
 
@@ -21,6 +22,8 @@ def add_commands(commands):
     p.add_argument("--balls", type=int, help="balls to pour (overrides pour.balls; default 500)")
     p.add_argument("--feed-rate", metavar="RATE", help="balls released per second, e.g. 20/s (overrides pour.feed_rate)")
     p.add_argument("--seed", type=int, help="random seed of the releases (overrides dem.seed)")
+    p.add_argument("--device", choices=DEVICES, help="gpu: an NVIDIA GPU, one thread per ball, every ball stepped "
+                   "(pip install galton[gpu]); overrides dem.device")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="a config override, e.g. pour.bin_height=10cm or balls.restitution=0.9 (repeat)")
     p.add_argument("--out", help="output folder (default out/pour-NAME)")
@@ -32,10 +35,15 @@ def add_commands(commands):
 def cmd_pour(args):
     """Run a pour and write its outputs; returns the exit status."""
     overrides = overrides_of(args.set)
-    for key, value in (("pour.balls", args.balls), ("pour.feed_rate", args.feed_rate), ("dem.seed", args.seed)):
+    for key, value in (("pour.balls", args.balls), ("pour.feed_rate", args.feed_rate), ("dem.seed", args.seed),
+                       ("dem.device", args.device)):
         if value is not None:
             overrides[key] = value
     config = load_config(config_source(args), overrides)
+    if config.dem.device == "gpu":
+        from ..resources import check_gpu
+
+        check_gpu("dem.device")
     with locked_folder(args.out or f"out/pour-{config.name}", "pour") as out:
         from ..dem.pour import PourInterrupted, run_pour
 

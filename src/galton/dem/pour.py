@@ -9,6 +9,8 @@ every ball's position in a Zarr store as they come, the per-ball results at the 
 """
 
 import dataclasses
+import json
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +28,17 @@ from .kernel import N_COLUMNS
 from .pour_params import bin_edges, bins_geometry
 from .runner import _Interrupt, _json_ready, initial_states, kernel_arguments
 
+def _prefer_openmp():
+    """Numba's parallel regions in this process: OpenMP first where it is installed, unless
+    the user chose (NUMBA_THREADING_LAYER or _PRIORITY). TBB, Numba's default, puts its
+    workers to sleep between the pour's short regions, three a step, and waking them took up
+    to 2 ms here (a 1000-ball pour 10x slower at 50 active balls); ``galton run``'s few long
+    regions are as fast or faster on TBB, so the choice is the pour's alone. A process that
+    has already started a parallel region keeps its layer."""
+    if not any(name in os.environ for name in ("NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY")):
+        numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
+
 #: Outcomes of a pour, as :func:`galton.dem.pour_kernel.advance` reports them.
 OUTCOMES = {kernel.SETTLED: "settled", kernel.CLOGGED: "clogged", kernel.REACHED_STOP: "time limit"}
 
@@ -37,13 +50,14 @@ class Pour:
 
     arrays: dict
     inputs: dict
+    device: str = "cpu"
 
     #: the kernel's state arrays, in its argument order
     STATE = ("state", "force", "board_history", "ball_history", "partner", "ints", "exit_x", "rest", "heads",
              "calendar", "active", "counters")
 
     @classmethod
-    def start(cls, config, seed=None, initial=None, release_steps=None, gravity=None, frame_buffer=50):
+    def start(cls, config, seed=None, initial=None, release_steps=None, gravity=None, frame_buffer=50, device=None):
         """A pour of ``config`` before its first release.
 
         Parameters
@@ -54,7 +68,10 @@ class Pour:
             Each ball's release step (default: ``i / feed_rate``).
         gravity : array_like of 3 floats, optional
             Override of the board's gravity (m/s²), e.g. zero for collision tests.
+        device : str, optional
+            "cpu" or "gpu" (:mod:`galton.dem.pour_gpu`); default ``dem.device``.
         """
+        _prefer_openmp()
         board, dem, pour = config.board, config.dem, config.pour
         seed = config.dem_seed if seed is None else int(seed)
         if not 0 <= seed <= MAX_SEED:
@@ -72,10 +89,16 @@ class Pour:
         bins = np.array([spacing, dividers[0] if len(dividers) else 0.0, len(dividers), floor_y, top_y,
                          0.5 * pour.divider_thickness])
         d = board.particle_diameter
-        margin, skin = 0.1 * d, 0.5 * d
+        # margin: how near a flying sphere may come to another before it is stepped; two
+        # spheres closing at the fastest a fall from the release to the floor allows must
+        # take four steps to cross it (an active sphere looks out for flying ones every step)
+        top = float(np.max(initial[:, 1]))
+        fastest = float(np.max(np.linalg.norm(initial[:, 3:6], axis=1)) + np.sqrt(2.0 * np.linalg.norm(material[3:6])
+                                                                                   * max(top - floor_y, 0.0)))
+        margin, skin = max(0.02 * d, 8.0 * fastest * dem.time_step), 0.5 * d
         size = 2 * d + 2 * skin + margin
         x0, y0 = -size, floor_y - size
-        top = float(np.max(initial[:, 1])) + size
+        top += size
         columns = int(np.ceil((board.width + 2 * size) / size)) + 1
         rows = int(np.ceil((top - y0) / size)) + 1
         grid = np.array([x0, y0, size, columns, rows], dtype=float)
@@ -106,7 +129,7 @@ class Pour:
                   "balls_surface": np.array(pour.ball_surface, dtype=float), "settings": settings,
                   "frames": np.full((frame_buffer, n, 3), np.nan, dtype=np.float32),
                   "scratch": np.zeros(n, dtype=np.int64)}
-        return cls(arrays, inputs)
+        return cls(arrays, inputs, device or dem.device)
 
     @property
     def step(self):
@@ -122,6 +145,10 @@ class Pour:
         pour settled or clogged); returns its reason (:data:`galton.dem.pour_kernel.REACHED_STOP`
         ...)."""
         a, b = self.arrays, self.inputs
+        if self.device == "gpu":
+            from . import pour_gpu
+
+            return pour_gpu.advance(a, b, int(stop_step))
         return int(kernel.advance(a["state"], a["force"], a["board_history"], a["ball_history"], a["partner"],
                                   a["ints"], a["exit_x"], a["rest"], a["heads"], a["calendar"], a["active"], a["counters"],
                                   b["scratch"], b["frames"], b["geometry"], b["bins"], b["grid"], b["material"],
@@ -238,9 +265,13 @@ def run_pour(config, folder, resume=False, seed=None, progress=False, checkpoint
     written = 0
     wall_before = 0.0
     stored = zarr.open_group(str(store_path), mode="r") if resume and store_path.exists() else None
-    if stored is not None and (stored.attrs.get("config_toml") != attrs["config_toml"]
-                               or stored.attrs.get("seed") != seed):
-        raise ConfigError("--resume", str(folder), "the stored pour has another config or seed; use a new --out")
+    # the same config, seed and resolved settings (a default can change between versions)
+    settings = {key: value for key, value in _json_ready(attrs).items()
+                if key not in ("software_versions", "galton_version")}
+    if stored is not None and any(json.dumps(stored.attrs.get(key)) != json.dumps(value)
+                                  for key, value in settings.items()):
+        raise ConfigError("--resume", str(folder), "the stored pour has another config, seed or settings; use a new "
+                          "--out")
     if stored is not None and "outcome" in stored.attrs:
         return open_pour(store_path)  # finished: nothing left to do
     if stored is not None and checkpoint.exists():

@@ -10,18 +10,22 @@ modes:
 - ACTIVE: stepped by velocity Verlet every time step, with every contact it has;
 - ASLEEP: at rest in a pile, held still (see below) until a moving sphere touches it.
 
-A step moves the active spheres in three parallel passes (half kick and drift; forces from
-the board (:func:`galton.dem.kernel.board_contacts`), the bins and the other spheres; half
-kick), then a serial pass decides each active sphere's next mode. A sphere flies only while
-nothing can reach it: the time to its next board contact is found exactly
-(:func:`galton.dem.events.next_contact_time`), the time to come within ``2R + margin`` of
-another flying sphere exactly too (their relative motion under the same gravity is a
-straight line), and the flight is cut short before the sphere has moved ``skin`` from where
-it took off. Spheres are kept in a cell list of cells ``2R + 2 skin + margin`` wide (in x
-and y: the board is one sphere deep), each at its take-off point while flying, so a sphere
-that could come within ``2R + margin`` of another is always in one of its nine cells: an
-active sphere wakes any flying one it comes that near, and a sphere that falls asleep wakes
-the flying ones near it.
+A step moves the active spheres in three passes (half kick and drift; forces from the board
+(:func:`galton.dem.kernel.board_contacts`), the bins and the other spheres; half kick), over
+every core once there are ``PARALLEL_MIN`` of them, then a serial pass decides each active
+sphere's next mode. A sphere flies only while nothing can reach it: the time to its next
+board contact is found exactly (:func:`galton.dem.events.next_contact_time`), the time to
+come within ``near = 2R + margin`` of another flying sphere exactly too (their relative
+motion under the same gravity is a straight line), and the time to touch a sleeping one
+(held still, as a spherical pin is: a root of a quartic); an active sphere within ``near``
+keeps it on the ground, and one farther off lands it once it comes that near (``margin`` is four steps of
+the fastest closing speed a fall through the board allows, so no contact begins unseen).
+The flight is cut short before the sphere has moved ``skin`` from where it took off.
+Spheres are kept in a cell list of cells ``2R + 2 skin + margin`` wide (in x and y: the
+board is one sphere deep), each at its take-off point while flying, so a sphere that could
+come within ``near`` of another is always in one of its nine cells: an active sphere wakes
+any flying one it comes that near, and a sphere that falls asleep wakes the flying ones
+near it.
 
 Sleeping is the one approximation (off with ``sleep_distance = 0``): a sphere that has stayed
 in contact within ``sleep_distance`` of one point for ``sleep_steps`` steps is held at rest,
@@ -43,7 +47,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .events import _quadratic_roots, first_crossing, next_contact_time
+from .events import _quadratic_roots, first_crossing, next_contact_time, pin_contact_time
 from .kernel import N_SLOTS, _contact, _release, board_contacts, board_scalars, surface_rows
 
 WAITING, FLYING, ACTIVE, ASLEEP = 0, 1, 2, 3
@@ -54,17 +58,17 @@ BOARD_SLOTS = N_SLOTS + 2
 BALL_SLOTS = 12
 #: Steps a flight can be scheduled ahead (the wake calendar's length).
 RING = 1 << 14
-#: Fewest active spheres worth the cores: a parallel region costs ~10-20 µs to start, three a
-#: step; below, the passes run on one core.
-PARALLEL_MIN = 400
+#: Fewest active spheres worth the cores: a parallel region costs ~5-20 µs to start, three a
+#: step (measured here: at 50 active spheres, two cores were no faster than one).
+PARALLEL_MIN = 128
 
 # Columns of the per-sphere integer table.
 MODE, ANCHOR, WAKE, QUIET, RELEASED, EXIT_STEP, CELL, CELL_NEXT, CELL_PREV, CAL_NEXT, CAL_PREV, SLOT, PINS, \
     BALLS, TOUCHING = range(15)
 N_INTS = 15
 # Counters of the whole pour.
-STEP, N_ACTIVE, NEXT_RELEASE, N_EXITED, LAST_EXIT, N_ASLEEP, N_FLYING, FRAMES = range(8)
-N_COUNTERS = 8
+STEP, N_ACTIVE, NEXT_RELEASE, N_EXITED, LAST_EXIT, N_ASLEEP, N_FLYING, FRAMES, BALL_STEPS = range(9)
+N_COUNTERS = 9
 # Why :func:`advance` returned.
 REACHED_STOP, BUFFER_FULL, SETTLED, CLOGGED = 0, 1, 2, 3
 
@@ -363,6 +367,84 @@ def _wake_sleeper(k, step, state, force, board_history, ball_history, partner, i
                         material, table, balls, dt, near)
 
 
+@njit(cache=True, inline="always")
+def _settle_count(i, state, ints, rest, sleep_distance):
+    """Count the steps sphere i has stayed in contact within ``sleep_distance`` (m) of one
+    point (QUIET; 0: it has just moved off it, or touches nothing, and that point is reset)."""
+    x, y, z = state[i, 0], state[i, 1], state[i, 2]
+    if ints[i, TOUCHING] & 1:
+        dx, dy, dz = x - rest[i, 0], y - rest[i, 1], z - rest[i, 2]
+        if dx * dx + dy * dy + dz * dz > sleep_distance * sleep_distance:
+            ints[i, QUIET] = 0
+        else:
+            ints[i, QUIET] += 1
+    else:
+        ints[i, QUIET] = 0
+    if ints[i, QUIET] == 0:
+        rest[i, 0], rest[i, 1], rest[i, 2] = x, y, z
+
+
+@njit(cache=True, inline="always")
+def _place_is_clear(i, step, state, ints, heads, grid, gravity, near):
+    """Whether no sphere in the cell list is within ``near`` (m) of sphere i's release point."""
+    x, y, z = state[i, 0], state[i, 1], state[i, 2]
+    nx_cells, ny_cells = int(grid[3]), int(grid[4])
+    cell = _cell_of(x, y, grid)
+    row0, column0 = cell // nx_cells, cell % nx_cells
+    for row in range(max(row0 - 1, 0), min(row0 + 2, ny_cells)):
+        for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+            j = heads[row * nx_cells + column]
+            while j >= 0:
+                px, py, pz, _, _, _ = _position_at(j, step, state, ints, gravity)
+                if (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2 < near * near:
+                    return False
+                j = ints[j, CELL_NEXT]
+    return True
+
+
+# One ball's share of a step, as the GPU's threads call them (galton.dem.pour_gpu): the same
+# functions as the passes above.
+@njit(cache=True)
+def drift_and_locate(i, state, force, grid, dt, mass, inertia):
+    """Half kick and drift of sphere i; returns its new cell."""
+    _kick_drift(i, state, force, 0.5 * dt / mass, 0.5 * dt / inertia, dt)
+    return _cell_of(state[i, 0], state[i, 1], grid)
+
+
+@njit(cache=True)
+def forces_of(i, step, state, force, board_history, ball_history, partner, ints, heads, geometry, bins, grid, material,
+              surface, balls_surface, dt, near):
+    """Sphere i's force and torque at its position (:func:`sphere_forces`), into ``force``."""
+    board, table, balls = _as_values(geometry, surface, balls_surface)
+    _update_forces(i, step, state, force, board_history, ball_history, partner, ints, heads, board, bins, grid,
+                   material, table, balls, dt, near)
+
+
+@njit(cache=True)
+def kick_of(i, state, force, dt, mass, inertia):
+    """The second half kick of sphere i."""
+    _kick(i, state, force, 0.5 * dt / mass, 0.5 * dt / inertia)
+
+
+@njit(cache=True, inline="always")
+def release_due(step, state, force, board_history, ball_history, partner, ints, heads, active, counters, geometry, bins,
+                grid, material, surface, balls_surface, dt, near):
+    """Release the spheres due at ``step``, in order, each once its place is clear: it joins
+    the cell list and the active list, with its force at its release point."""
+    gravity = (material[3], material[4], material[5], dt)
+    n = state.shape[0]
+    while counters[NEXT_RELEASE] < n and ints[counters[NEXT_RELEASE], RELEASED] <= step:
+        i = counters[NEXT_RELEASE]
+        if not _place_is_clear(i, step, state, ints, heads, grid, gravity, near):
+            break
+        ints[i, RELEASED] = step
+        _link(i, _cell_of(state[i, 0], state[i, 1], grid), ints, heads)
+        _activate(i, ints, active, counters)
+        forces_of(i, step, state, force, board_history, ball_history, partner, ints, heads, geometry, bins, grid,
+                  material, surface, balls_surface, dt, near)
+        counters[NEXT_RELEASE] += 1
+
+
 @njit(cache=True)
 def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin, skin, t_end):
     """How long sphere i (active, touching nothing) can fly, s: 0 if it must be stepped.
@@ -386,13 +468,18 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
         t_end = min(t_end, first_crossing(x - radius - left, vx, gravity[0]),
                     first_crossing(right - radius - x, -vx, -gravity[0]))
         exit_y = floor_y + radius  # the floor, found as the exit line is
-    near = 2.0 * radius + margin
+    diameter = 2.0 * radius
+    near = diameter + margin
     g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     horizon = min(t_end, 2.0 * skin / (speed + math.sqrt(speed * speed + 2.0 * g * skin)))
     nx_cells = int(grid[3])
     cell = ints[i, CELL]
     row0, column0 = cell // nx_cells, cell % nx_cells
+    sleepers = False
+    # First what is cheap: anything within near, and the flying spheres, whose relative
+    # motion is uniform (|r + u t| = near); an active one lands this one once within near (a
+    # sphere cannot outrun margin in a step).
     for row in range(max(row0 - 1, 0), min(row0 + 2, int(grid[4]))):
         for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
             j = heads[row * nx_cells + column]
@@ -403,15 +490,12 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
                     rx, ry, rz = x - px, y - py, z - pz
                     distance2 = rx * rx + ry * ry + rz * rz
                     if mode == ASLEEP:
-                        if distance2 < (near + skin) ** 2:
+                        if distance2 < diameter * diameter:
                             return 0.0
-                    elif mode == ACTIVE:
-                        if distance2 < (near + margin) ** 2:
-                            return 0.0
+                        sleepers = True
+                    elif distance2 < near * near:
+                        return 0.0
                     elif mode == FLYING:
-                        if distance2 < near * near:
-                            return 0.0
-                        # relative motion is uniform: |r + u t| = near
                         ux, uy, uz = vx - ux, vy - uy, vz - uz
                         count, first, second = _quadratic_roots(ux * ux + uy * uy + uz * uz,
                                                                 2.0 * (rx * ux + ry * uy + rz * uz),
@@ -420,6 +504,19 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
                             horizon = min(horizon, first)
                         elif count == 2 and second > 0.0:
                             horizon = min(horizon, second)
+                j = ints[j, CELL_NEXT]
+    # Sleeping spheres are held still, as pins are: the time to touch one is a root of a
+    # quartic, found exactly where the gap could be closed within the horizon at all.
+    for row in range(max(row0 - 1, 0), min(row0 + 2, int(grid[4])) if sleepers and horizon > 2.0 * dt else 0):
+        for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+            j = heads[row * nx_cells + column]
+            while j >= 0:
+                if ints[j, MODE] == ASLEEP:
+                    rx, ry, rz = x - state[j, 0], y - state[j, 1], z - state[j, 2]
+                    gap = math.sqrt(rx * rx + ry * ry + rz * rz) - diameter
+                    if 2.0 * gap / (speed + math.sqrt(speed * speed + 2.0 * g * gap)) < horizon:
+                        horizon = min(horizon, pin_contact_time(rx, ry, vx, vy, gravity[0], gravity[1], diameter, 0.0,
+                                                                horizon, 0.01 * dt, rz, vz, gravity[2]))
                 j = ints[j, CELL_NEXT]
     if horizon <= 2.0 * dt:
         return 0.0
@@ -560,6 +657,7 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
             step = max(step, target - 1)
         step += 1
         count = counters[N_ACTIVE]
+        counters[BALL_STEPS] += count
         if count >= PARALLEL_MIN:
             _move_in_parallel(count, threads, active, step, state, force, board_history, ball_history, partner, ints,
                               heads, geometry, bins, grid, material, surface, balls_surface, dt, near)
@@ -584,17 +682,7 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                 exit_x[i] = x
                 counters[N_EXITED] += 1
                 counters[LAST_EXIT] = step
-            # Settling: near one point while in contact (QUIET counts the steps it has been).
-            if ints[i, TOUCHING] & 1:
-                dx, dy, dz = x - rest[i, 0], y - rest[i, 1], state[i, 2] - rest[i, 2]
-                if dx * dx + dy * dy + dz * dz > sleep_distance * sleep_distance:
-                    ints[i, QUIET] = 0
-                else:
-                    ints[i, QUIET] += 1
-            else:
-                ints[i, QUIET] = 0
-            if ints[i, QUIET] == 0:
-                rest[i, 0], rest[i, 1], rest[i, 2] = x, y, state[i, 2]
+            _settle_count(i, state, ints, rest, sleep_distance)
             moving = ints[i, QUIET] == 0
             cell = ints[i, CELL]
             row0, column0 = cell // nx_cells, cell % nx_cells
@@ -653,29 +741,8 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                 _land(j, step, state, force, ints, calendar, active, counters, gravity, mass)
                 _rebin(j, state, ints, heads, grid)
             j = following
-        # Releases due now, in order, each once its place is clear.
-        while counters[NEXT_RELEASE] < n and ints[counters[NEXT_RELEASE], RELEASED] <= step:
-            i = counters[NEXT_RELEASE]
-            x, y, z = state[i, 0], state[i, 1], state[i, 2]
-            cell = _cell_of(x, y, grid)
-            row0, column0 = cell // nx_cells, cell % nx_cells
-            clear = True
-            for row in range(max(row0 - 1, 0), min(row0 + 2, ny_cells)):
-                for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
-                    j = heads[row * nx_cells + column]
-                    while j >= 0:
-                        px, py, pz, _, _, _ = _position_at(j, step, state, ints, gravity)
-                        if (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2 < near * near:
-                            clear = False
-                        j = ints[j, CELL_NEXT]
-            if not clear:
-                break
-            ints[i, RELEASED] = step
-            _link(i, cell, ints, heads)
-            _activate(i, ints, active, counters)
-            _update_forces_once(i, step, state, force, board_history, ball_history, partner, ints, heads, board,
-                                bins, grid, material, table, balls, dt, near)
-            counters[NEXT_RELEASE] += 1
+        release_due(step, state, force, board_history, ball_history, partner, ints, heads, active, counters, geometry,
+                    bins, grid, material, surface, balls_surface, dt, near)
         if step % steps_per_frame == 0:
             frame = counters[FRAMES] % frames.shape[0]
             for i in range(n):

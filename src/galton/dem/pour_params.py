@@ -81,13 +81,14 @@ class PourParams:
 
 def make_pour_params(board, dem, balls_material, balls=500, feed_rate=20.0, release_offset=None, release_speed=None,
                      bin_width=None, bin_height=None, divider_thickness=None, frame_interval=0.02, time_limit=None,
-                     clog_time=20.0, sleep_distance=None, sleep_time=0.1):
+                     clog_time=20.0, sleep_distance=None, sleep_time=0.02):
     """Check and resolve a pour's settings; defaults: an outlet one pin pitch wide over the
     centre pin (a ball let go exactly above it would balance there and hold up the next),
     leaving it at sqrt(g w) for an outlet w wide (the speed scale of granular discharge through
     an orifice: Beverloo, Leniger & van de Velde 1961, Chem. Eng. Sci. 15:260), bins
     one pin pitch wide and as deep as the board is tall, dividers as thick as a pin, time limit
-    the feeding time + 60 s, sleeping within 1 % of a diameter for 0.1 s.
+    the feeding time + 60 s, sleeping within 1 % of a diameter for 0.02 s (400 contact times of
+    the default board; a ball with nothing under it falls 2 mm, 60 times that distance, in it).
 
     Raises
     ------
