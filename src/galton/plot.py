@@ -484,7 +484,11 @@ def plot_feed_rate(study, axes=None):
         ax.set_ylabel(label)
     axes[1].set_xlabel("feed rate realised (balls/s)")
     axes[1].set_xscale("log")
-    axes[1].set_xticks(rate, [f"{value:.3g}" for value in rate])
+    labelled = []  # each rate on the axis, but none crowding the one before it
+    for value in np.sort(rate[np.isfinite(rate)]):
+        if not labelled or value > 1.15 * labelled[-1]:
+            labelled.append(value)
+    axes[1].set_xticks(labelled, [f"{value:.3g}" for value in labelled])
     axes[1].set_xticks([], minor=True)
     axes[0].set_title(f"{study.attrs['balls']} balls per pour, {study.attrs['config_name']}")
     return axes
