@@ -263,6 +263,7 @@ class Renderer:
         self.ball_radius = max(0.5 * board.particle_diameter * self.layout.scale, 2.2)  # a disc, not a cross
         self.exit_bin = slot_of(self.layout.bins, tracks.exit_x)
         self.exit_time = plan.release + (tracks.durations if tracks.exit_time is None else tracks.exit_time)
+        self.last_time = float(np.max(plan.release + tracks.durations, initial=0.0))
         self.title = title
         self._font = None
         # The bars' scale: the tallest bin of the final histogram fills the band.
@@ -278,7 +279,7 @@ class Renderer:
         t = self.plan.simulated_time(k)
         image = self.still.copy()
         # a pour's balls stay where they came to rest after its last frame
-        shown = min(t, float(np.max(self.plan.release + self.tracks.durations, initial=0.0))) if self.pour else t
+        shown = min(t, self.last_time) if self.pour else t
         x, y = self.tracks.at(shown - self.plan.release)
         columns, rows = self.layout.pixels(x, y)
         stamp_discs(image, columns, rows, self.ball_radius, np.array(BALL, dtype=np.uint8))

@@ -273,8 +273,9 @@ def build_config(settings, name=""):
     ball_values = {k: _value(settings, "balls", k, positive=False) for k in SCHEMA["balls"]}
     balls = make_surface("balls", **{**dataclasses.asdict(BALL_ON_BALL),
                                      **{k: v for k, v in ball_values.items() if v is not None}})
-    pour = make_pour_params(board, dem, balls, **{k: v for k in POUR_KEYS
-                                                  if (v := _value(settings, "pour", k, positive=k not in ("sleep_distance", "release_speed", "release_offset"))) is not None})
+    may_be_zero = ("sleep_distance", "release_speed", "release_offset")
+    pour_values = {k: _value(settings, "pour", k, positive=k not in may_be_zero) for k in POUR_KEYS}
+    pour = make_pour_params(board, dem, balls, **{k: v for k, v in pour_values.items() if v is not None})
     return Config(board=board, release=release, dem=dem, map=map_params,
                   dem_drops=get("dem", "drops", 1500), dem_seed=get("dem", "seed", 0), pour=pour, balls=balls,
                   settings=copy.deepcopy(settings), name=name)

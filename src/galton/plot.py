@@ -474,9 +474,9 @@ def plot_feed_rate(study, axes=None):
         axes = list(fig.subplots(2, 1, sharex=True))
     rate = study.feed_rate_realised.values
     clogged = study.outcome.values == "clogged"
-    for ax, name, scale, label in ((axes[0], "exit_sigma", 100, "exit σ (cm)"),
-                                   (axes[1], "residence_mean", 1, "mean residence time (s)")):
-        error = study[name.replace("_mean", "") + "_se"].values if name == "exit_sigma" else study.residence_se.values
+    for ax, name, error_name, scale, label in ((axes[0], "exit_sigma", "exit_sigma_se", 100, "exit σ (cm)"),
+                                               (axes[1], "residence_mean", "residence_se", 1, "mean residence time (s)")):
+        error = study[error_name].values
         ax.errorbar(rate, study[name].values * scale, yerr=1.96 * error * scale, marker="o", capsize=3)
         if clogged.any():
             ax.plot(rate[clogged], study[name].values[clogged] * scale, "rx", ms=10, label="clogged")

@@ -283,6 +283,7 @@ def write_pour_outputs(ds, out):
     from .analysis.pour import bin_counts, bin_edges_of, binomial_counts, gaussian_counts, pour_summary
 
     out = Path(out)
+    ds = ds.drop_vars([name for name in ds.data_vars if "frame" in ds[name].dims]).load()  # per ball, read once
     summary = pour_summary(ds)
     io.write_summary(summary, out / "summary.json")
     edges = bin_edges_of(ds)

@@ -62,10 +62,9 @@ def filling(ds, every=1):
     A ball is in a bin once its centre is below the dividers' tops and between two of them."""
     edges = bin_edges_of(ds) + ds.attrs["centre_x_m"]
     top = ds.attrs["divider_top_m"]
-    frames = range(0, ds.sizes["frame"], every)
-    counts = np.zeros((len(frames), len(edges) - 1), dtype=np.int64)
-    for row, frame in enumerate(frames):
-        x, y = ds["x"].values[frame], ds["y"].values[frame]
+    xs, ys = ds["x"].values[::every], ds["y"].values[::every]  # read once, not per frame
+    counts = np.zeros((len(xs), len(edges) - 1), dtype=np.int64)
+    for row, (x, y) in enumerate(zip(xs, ys)):
         inside = np.isfinite(y) & (y < top)
         index = np.clip(np.searchsorted(edges, x[inside]) - 1, 0, len(edges) - 2)
         counts[row] = np.bincount(index, minlength=len(edges) - 1)

@@ -28,6 +28,7 @@ from .kernel import N_COLUMNS
 from .pour_params import bin_edges, bins_geometry
 from .runner import _Interrupt, _json_ready, initial_states, kernel_arguments
 
+
 def _prefer_openmp():
     """Numba's parallel regions in this process: OpenMP first where it is installed, unless
     the user chose (NUMBA_THREADING_LAYER or _PRIORITY). TBB, Numba's default, puts its
@@ -46,7 +47,7 @@ OUTCOMES = {kernel.SETTLED: "settled", kernel.CLOGGED: "clogged", kernel.REACHED
 @dataclass
 class Pour:
     """A pour's whole state: the kernel's arrays. Made by :meth:`start`, advanced by
-    :meth:`advance`, saved and loaded whole (:meth:`save`, :meth:`load`)."""
+    :meth:`advance`, saved and loaded whole (:meth:`save`, :meth:`load_state`)."""
 
     arrays: dict
     inputs: dict

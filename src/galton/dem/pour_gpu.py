@@ -115,7 +115,7 @@ def advance(arrays, inputs, stop_step):
     counters, ints = arrays["counters"], arrays["ints"]
     ints[:, kernel.CELL] = -1  # every step builds its list afresh
     names = ("state", "force", "board_history", "ball_history", "partner", "ints", "exit_x", "rest", "active")
-    device = {name: cuda.to_device(np.ascontiguousarray(arrays[name])) for name in names}
+    d = {name: cuda.to_device(np.ascontiguousarray(arrays[name])) for name in names}  # the state, on the device
     device_counters = cuda.to_device(counters)
     heads = cuda.to_device(np.full((2, len(arrays["heads"])), -1, dtype=np.int64))
     fixed = {name: cuda.to_device(np.ascontiguousarray(inputs[name]))
@@ -132,7 +132,6 @@ def advance(arrays, inputs, stop_step):
     released = int(counters[kernel.NEXT_RELEASE])
     ball_steps, checked = int(counters[kernel.BALL_STEPS]), step
     reason = kernel.REACHED_STOP
-    d = device
     while step < stop_step:
         step += 1
         frame = frames_done % frames_host.shape[0] if step % steps_per_frame == 0 else -1
@@ -163,8 +162,8 @@ def advance(arrays, inputs, stop_step):
         if released == n and exited == n and counters[kernel.N_ASLEEP] == n:
             reason = kernel.SETTLED
             break
-        if released > exited and step - max(int(counters[kernel.LAST_EXIT]), int(d["ints"][0, kernel.RELEASED])) \
-                > clog_steps:
+        # (the first ball is released when due: there is nothing yet in its way)
+        if released > exited and step - max(int(counters[kernel.LAST_EXIT]), int(scheduled[0])) > clog_steps:
             reason = kernel.CLOGGED
             break
     counters[...] = device_counters.copy_to_host()

@@ -83,25 +83,32 @@ def _cell_of(x, y, grid):
 
 
 @njit(cache=True, inline="always")
-def _link(i, cell, ints, heads):
-    ints[i, CELL] = cell
-    ints[i, CELL_PREV] = -1
-    ints[i, CELL_NEXT] = heads[cell]
-    if heads[cell] >= 0:
-        ints[heads[cell], CELL_PREV] = i
-    heads[cell] = i
+def _push(i, bucket, heads, ints, next_column, previous_column):
+    """Put sphere i first in list ``bucket`` of ``heads``: the cell list and the wake
+    calendar are both doubly linked lists through two columns of ``ints``."""
+    ints[i, previous_column] = -1
+    ints[i, next_column] = heads[bucket]
+    if heads[bucket] >= 0:
+        ints[heads[bucket], previous_column] = i
+    heads[bucket] = i
 
 
 @njit(cache=True, inline="always")
-def _unlink(i, ints, heads):
-    before, after = ints[i, CELL_PREV], ints[i, CELL_NEXT]
+def _remove(i, bucket, heads, ints, next_column, previous_column):
+    """Take sphere i out of list ``bucket`` of ``heads`` (see :func:`_push`)."""
+    before, after = ints[i, previous_column], ints[i, next_column]
     if before >= 0:
-        ints[before, CELL_NEXT] = after
+        ints[before, next_column] = after
     else:
-        heads[ints[i, CELL]] = after
+        heads[bucket] = after
     if after >= 0:
-        ints[after, CELL_PREV] = before
-    ints[i, CELL] = -1
+        ints[after, previous_column] = before
+
+
+@njit(cache=True, inline="always")
+def _link(i, cell, ints, heads):
+    ints[i, CELL] = cell
+    _push(i, cell, heads, ints, CELL_NEXT, CELL_PREV)
 
 
 @njit(cache=True, inline="always")
@@ -109,30 +116,28 @@ def _rebin(i, state, ints, heads, grid):
     cell = _cell_of(state[i, 0], state[i, 1], grid)
     if cell != ints[i, CELL]:
         if ints[i, CELL] >= 0:
-            _unlink(i, ints, heads)
+            _remove(i, ints[i, CELL], heads, ints, CELL_NEXT, CELL_PREV)
         _link(i, cell, ints, heads)
+
+
+@njit(cache=True, inline="always")
+def _cells_around(cell, grid):
+    """The rows and columns of the cell list's cells about ``cell`` (itself and its eight
+    neighbours, inside the grid), as range bounds (row_low, row_high, column_low, column_high)."""
+    columns, rows = int(grid[3]), int(grid[4])
+    row, column = cell // columns, cell % columns
+    return max(row - 1, 0), min(row + 2, rows), max(column - 1, 0), min(column + 2, columns)
 
 
 @njit(cache=True)
 def _schedule(i, step, ints, calendar):
-    bucket = step % RING
     ints[i, WAKE] = step
-    ints[i, CAL_PREV] = -1
-    ints[i, CAL_NEXT] = calendar[bucket]
-    if calendar[bucket] >= 0:
-        ints[calendar[bucket], CAL_PREV] = i
-    calendar[bucket] = i
+    _push(i, step % RING, calendar, ints, CAL_NEXT, CAL_PREV)
 
 
 @njit(cache=True)
 def _unschedule(i, ints, calendar):
-    before, after = ints[i, CAL_PREV], ints[i, CAL_NEXT]
-    if before >= 0:
-        ints[before, CAL_NEXT] = after
-    else:
-        calendar[ints[i, WAKE] % RING] = after
-    if after >= 0:
-        ints[after, CAL_PREV] = before
+    _remove(i, ints[i, WAKE] % RING, calendar, ints, CAL_NEXT, CAL_PREV)
 
 
 @njit(cache=True)
@@ -161,14 +166,15 @@ def _position_at(i, step, state, ints, gravity):
     if ints[i, MODE] != FLYING:
         return x, y, z, vx, vy, vz
     t = (step - ints[i, ANCHOR]) * gravity[3]
-    return (x + t * (vx + 0.5 * gravity[0] * t), y + t * (vy + 0.5 * gravity[1] * t), z + t * (vz + 0.5 * gravity[2] * t),
-            vx + gravity[0] * t, vy + gravity[1] * t, vz + gravity[2] * t)
+    return (x + t * (vx + 0.5 * gravity[0] * t), y + t * (vy + 0.5 * gravity[1] * t),
+            z + t * (vz + 0.5 * gravity[2] * t), vx + gravity[0] * t, vy + gravity[1] * t, vz + gravity[2] * t)
 
 
 @njit(cache=True)
-def _land(i, step, state, force, ints, calendar, active, counters, gravity, mass):
+def _land(i, step, state, force, ints, calendar, heads, active, counters, gravity, grid, mass):
     """A flying sphere's flight ends at ``step``: its state there, exactly as velocity Verlet
-    under gravity alone would give it; it is stepped from the next step on."""
+    under gravity alone would give it, in the cell list where it is now; it is stepped from
+    the next step on."""
     x, y, z, vx, vy, vz = _position_at(i, step, state, ints, gravity)
     state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5] = x, y, z, vx, vy, vz
     _unschedule(i, ints, calendar)
@@ -176,6 +182,7 @@ def _land(i, step, state, force, ints, calendar, active, counters, gravity, mass
     force[i, 0], force[i, 1], force[i, 2] = mass * gravity[0], mass * gravity[1], mass * gravity[2]
     force[i, 3] = force[i, 4] = force[i, 5] = 0.0
     _activate(i, ints, active, counters)
+    _rebin(i, state, ints, heads, grid)
 
 
 @njit(cache=True)
@@ -253,19 +260,17 @@ def sphere_forces(i, step, state, board_history, ball_history, partner, ints, he
     alert = False
     diameter = 2.0 * radius
     nx_cells = int(grid[3])
-    cell = ints[i, CELL]
-    row0, column0 = cell // nx_cells, cell % nx_cells
+    row_low, row_high, column_low, column_high = _cells_around(ints[i, CELL], grid)
     first_slot = i * BALL_SLOTS
-    for row in range(max(row0 - 1, 0), min(row0 + 2, int(grid[4]))):
-        for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+    flight = (material[3], material[4], material[5], dt)  # gravity, and the step's length
+    for row in range(row_low, row_high):
+        for column in range(column_low, column_high):
             j = heads[row * nx_cells + column]
             while j >= 0:
                 mode = ints[j, MODE]
                 if j != i and mode == FLYING:
-                    t = (step - ints[j, ANCHOR]) * dt
-                    dx = x - (state[j, 0] + t * (state[j, 3] + 0.5 * material[3] * t))
-                    dy = y - (state[j, 1] + t * (state[j, 4] + 0.5 * material[4] * t))
-                    dz = z - (state[j, 2] + t * (state[j, 5] + 0.5 * material[5] * t))
+                    px, py, pz, _, _, _ = _position_at(j, step, state, ints, flight)
+                    dx, dy, dz = x - px, y - py, z - pz
                     if dx * dx + dy * dy + dz * dz < near * near:
                         alert = True
                 elif j != i:
@@ -338,16 +343,8 @@ def _update_forces(i, step, state, force, board_history, ball_history, partner, 
 
 
 @njit(cache=True)
-def _update_forces_once(i, step, state, force, board_history, ball_history, partner, ints, heads, board, bins, grid,
-                        material, table, balls, dt, near):
-    """:func:`_update_forces` as a call, for the rare steps (a release, a waking) that take one."""
-    _update_forces(i, step, state, force, board_history, ball_history, partner, ints, heads, board, bins, grid,
-                   material, table, balls, dt, near)
-
-
-@njit(cache=True)
 def _wake_sleeper(k, step, state, force, board_history, ball_history, partner, ints, heads, active, counters,
-                  board, bins, grid, material, table, balls, dt, near):
+                  geometry, bins, grid, material, surface, balls_surface, dt, near):
     """Sphere k, asleep, moves again from the next step: each contact it keeps with an active
     sphere takes that sphere's side of their history (which went on while k slept)."""
     for s in range(k * BALL_SLOTS, (k + 1) * BALL_SLOTS):
@@ -363,8 +360,8 @@ def _wake_sleeper(k, step, state, force, board_history, ball_history, partner, i
     counters[N_ASLEEP] -= 1
     ints[k, QUIET] = 1  # settled where it is: it wakes others only once it has moved
     _activate(k, ints, active, counters)
-    _update_forces_once(k, step, state, force, board_history, ball_history, partner, ints, heads, board, bins, grid,
-                        material, table, balls, dt, near)
+    forces_of(k, step, state, force, board_history, ball_history, partner, ints, heads, geometry, bins, grid,
+              material, surface, balls_surface, dt, near)
 
 
 @njit(cache=True, inline="always")
@@ -388,11 +385,10 @@ def _settle_count(i, state, ints, rest, sleep_distance):
 def _place_is_clear(i, step, state, ints, heads, grid, gravity, near):
     """Whether no sphere in the cell list is within ``near`` (m) of sphere i's release point."""
     x, y, z = state[i, 0], state[i, 1], state[i, 2]
-    nx_cells, ny_cells = int(grid[3]), int(grid[4])
-    cell = _cell_of(x, y, grid)
-    row0, column0 = cell // nx_cells, cell % nx_cells
-    for row in range(max(row0 - 1, 0), min(row0 + 2, ny_cells)):
-        for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+    nx_cells = int(grid[3])
+    row_low, row_high, column_low, column_high = _cells_around(_cell_of(x, y, grid), grid)
+    for row in range(row_low, row_high):
+        for column in range(column_low, column_high):
             j = heads[row * nx_cells + column]
             while j >= 0:
                 px, py, pz, _, _, _ = _position_at(j, step, state, ints, gravity)
@@ -474,14 +470,13 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     horizon = min(t_end, 2.0 * skin / (speed + math.sqrt(speed * speed + 2.0 * g * skin)))
     nx_cells = int(grid[3])
-    cell = ints[i, CELL]
-    row0, column0 = cell // nx_cells, cell % nx_cells
+    row_low, row_high, column_low, column_high = _cells_around(ints[i, CELL], grid)
     sleepers = False
     # First what is cheap: anything within near, and the flying spheres, whose relative
     # motion is uniform (|r + u t| = near); an active one lands this one once within near (a
     # sphere cannot outrun margin in a step).
-    for row in range(max(row0 - 1, 0), min(row0 + 2, int(grid[4]))):
-        for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+    for row in range(row_low, row_high):
+        for column in range(column_low, column_high):
             j = heads[row * nx_cells + column]
             while j >= 0:
                 if j != i:
@@ -507,8 +502,8 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
                 j = ints[j, CELL_NEXT]
     # Sleeping spheres are held still, as pins are: the time to touch one is a root of a
     # quartic, found exactly where the gap could be closed within the horizon at all.
-    for row in range(max(row0 - 1, 0), min(row0 + 2, int(grid[4])) if sleepers and horizon > 2.0 * dt else 0):
-        for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+    for row in range(row_low, row_high if sleepers and horizon > 2.0 * dt else row_low):
+        for column in range(column_low, column_high):
             j = heads[row * nx_cells + column]
             while j >= 0:
                 if ints[j, MODE] == ASLEEP:
@@ -638,9 +633,8 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
     gravity = np.array([material[3], material[4], material[5], dt])
     radius = geometry[7]
     near = 2.0 * radius + margin
-    nx_cells, ny_cells = int(grid[3]), int(grid[4])
+    nx_cells = int(grid[3])
     t_end = (RING - 2) * dt
-    board, table, balls = _as_values(geometry, surface, balls_surface)
     step = counters[STEP]
     while step < stop_step:
         if counters[N_ACTIVE] == 0:
@@ -684,11 +678,10 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                 counters[LAST_EXIT] = step
             _settle_count(i, state, ints, rest, sleep_distance)
             moving = ints[i, QUIET] == 0
-            cell = ints[i, CELL]
-            row0, column0 = cell // nx_cells, cell % nx_cells
+            row_low, row_high, column_low, column_high = _cells_around(ints[i, CELL], grid)
             alerted = ints[i, TOUCHING] & 2
-            for row in range(max(row0 - 1, 0), min(row0 + 2, ny_cells) if alerted else 0):
-                for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+            for row in range(row_low, row_high if alerted else row_low):
+                for column in range(column_low, column_high):
                     j = heads[row * nx_cells + column]
                     while j >= 0:
                         following = ints[j, CELL_NEXT]
@@ -698,12 +691,12 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                             dx, dy, dz = x - px, y - py, state[i, 2] - pz
                             distance2 = dx * dx + dy * dy + dz * dz
                             if mode == FLYING and distance2 < near * near:
-                                _land(j, step, state, force, ints, calendar, active, counters, gravity, mass)
-                                _rebin(j, state, ints, heads, grid)
+                                _land(j, step, state, force, ints, calendar, heads, active, counters, gravity, grid,
+                                      mass)
                             elif mode == ASLEEP and distance2 < 4.0 * radius * radius:
                                 _wake_sleeper(j, step, state, force, board_history, ball_history, partner, ints,
-                                              heads, active, counters, board, bins, grid, material, table,
-                                              balls, dt, near)
+                                              heads, active, counters, geometry, bins, grid, material, surface,
+                                              balls_surface, dt, near)
                         j = following
             if ints[i, TOUCHING] & 1:
                 if sleep_distance <= 0.0 or ints[i, QUIET] < sleep_steps:
@@ -714,14 +707,14 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                 ints[i, MODE] = ASLEEP
                 counters[N_ASLEEP] += 1
                 # flying spheres that could reach it wake: asleep, it looks out for nothing
-                for row in range(max(row0 - 1, 0), min(row0 + 2, ny_cells)):
-                    for column in range(max(column0 - 1, 0), min(column0 + 2, nx_cells)):
+                for row in range(row_low, row_high):
+                    for column in range(column_low, column_high):
                         j = heads[row * nx_cells + column]
                         while j >= 0:
                             following = ints[j, CELL_NEXT]
                             if ints[j, MODE] == FLYING:
-                                _land(j, step, state, force, ints, calendar, active, counters, gravity, mass)
-                                _rebin(j, state, ints, heads, grid)
+                                _land(j, step, state, force, ints, calendar, heads, active, counters, gravity, grid,
+                                      mass)
                             j = following
                 continue
             flight = _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin,
@@ -738,8 +731,7 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
         while j >= 0:
             following = ints[j, CAL_NEXT]
             if ints[j, WAKE] == step:
-                _land(j, step, state, force, ints, calendar, active, counters, gravity, mass)
-                _rebin(j, state, ints, heads, grid)
+                _land(j, step, state, force, ints, calendar, heads, active, counters, gravity, grid, mass)
             j = following
         release_due(step, state, force, board_history, ball_history, partner, ints, heads, active, counters, geometry,
                     bins, grid, material, surface, balls_surface, dt, near)
