@@ -1,10 +1,11 @@
-"""DEM throughput: the hybrid integrator against the fixed step, and full-ensemble wall times.
+"""DEM throughput: the hybrid integrators against the fixed step, and full-ensemble wall times.
 
 Run by hand: ``python benchmarks/bench_dem.py [--presets njit-90 njit-70] [--drops 1500]``.
 Side by side in the same process, on a sample of drops, alternating so both see the same
-machine, it times three ways of running the same drops: the hybrid (free flights jumped to
-the next contact), the fixed step skipping the contact search in provably free flight, and
-the fixed step searching at every step (the first baseline). Throughput is simulated
+machine, it times four ways of running the same drops: the hybrid with slides on the back
+plate in substeps (the default), the hybrid (free flights jumped to the next contact), the
+fixed step skipping the contact search in provably free flight, and the fixed step
+searching at every step (the first baseline). Throughput is simulated
 ball-seconds per wall-second and per core. Then it times a full ensemble with histories
 streamed to Zarr, for each integrator.
 """
@@ -19,7 +20,7 @@ import numba
 import galton
 from galton.dem.runner import initial_states, run_dem, simulate
 
-WAYS = {"hybrid": ("hybrid", True), "fixed, skipping free flight": ("fixed", True),
+WAYS = {"hybrid-sliding": ("hybrid-sliding", True), "hybrid": ("hybrid", True), "fixed, skipping free flight": ("fixed", True),
         "fixed, search every step": ("fixed", False)}
 
 
@@ -52,7 +53,7 @@ def main():
         for name, rate in best.items():
             print(f"  {name:28s} {rate:10.4g} ball-s/s ({rate / threads:.4g} per core), {rate / baseline:6.1f}x "
                   f"the search at every step, {rate / best['fixed, skipping free flight']:5.1f}x the skipping one")
-        for integrator in ("hybrid", "fixed"):
+        for integrator in ("hybrid-sliding", "hybrid", "fixed"):
             run_config = galton.load_config(preset, {"dem.integrator": integrator})
             with tempfile.TemporaryDirectory() as folder:
                 start = time.perf_counter()

@@ -138,12 +138,12 @@ def test_stored_config_from_before_the_hybrid_integrator_replays_with_the_fixed_
     from galton.config import config_from_toml, preset_path
 
     settings = tomllib.loads(preset_path("njit-90").read_text())
-    assert settings["dem"]["integrator"] == "hybrid"  # the default now, written into every stored config
+    assert settings["dem"]["integrator"] == "hybrid-sliding"  # the default now, written into every stored config
     del settings["dem"]["integrator"]
     del settings["release"]["spin"]
     stored = config_from_toml(tomli_w.dumps(settings))
     assert stored.dem.integrator == "fixed" and stored.release.spin == 0.0  # as galton < 0.4 ran it
-    assert load_config("njit-90").dem.integrator == "hybrid"
+    assert load_config("njit-90").dem.integrator == "hybrid-sliding"
     assert load_config("njit-90").release.spin == 5.0
 
 

@@ -348,13 +348,14 @@ def test_halving_dt_changes_ensemble_by_less_than_its_errors(integrator):
         assert abs(coarse[value] - fine[value]) < 2.5 * combined
 
 
-@pytest.mark.parametrize("preset", ["njit-90", "njit-70"])
-def test_hybrid_and_fixed_ensembles_agree_on_a_small_board(preset):
+@pytest.mark.parametrize("preset, integrator", [("njit-90", "hybrid"), ("njit-70", "hybrid"),
+                                                ("njit-70", "hybrid-sliding")])
+def test_hybrid_and_fixed_ensembles_agree_on_a_small_board(preset, integrator):
     # The chaotic flight turns rounding into different drops, so the two agree as ensembles:
     # within 3 combined standard errors (a 0.3 % chance per quantity of a false alarm).
     config = galton.load_config(preset, {"board.rows": 30, "board.width": "20 cm"})
     fixed = _ensemble_stats(config, 300, 20, "fixed")
-    hybrid = _ensemble_stats(config, 300, 20, "hybrid")
+    hybrid = _ensemble_stats(config, 300, 20, integrator)
     for value in (0, 2, 4):  # mean residence time, exit σ, pin contacts per drop
         assert abs(fixed[value] - hybrid[value]) < 3 * np.hypot(fixed[value + 1], hybrid[value + 1])
 
@@ -377,6 +378,91 @@ def test_hybrid_follows_the_fixed_step_trajectory_until_rounding_grows(preset, d
     # to ω dx, ω = sqrt(K1 / m) = π / t_c the contact's own frequency (70°: the ball sits on the plate)
     omega = np.pi / config.dem.collision_time
     assert np.abs(fixed["history"][..., 3:6] - hybrid["history"][..., 3:6]).max() < max(1e-4, omega * apart)
+
+
+def _on_the_back_plate(params, board, velocity=(0.0, 0.0), spin=(0.0, 0.0, 0.0), overlap=1.0):
+    """A sphere on the back plate 8 cm above the first row (no pin within reach for 40 ms),
+    pressed in to ``overlap`` times the overlap that bears its weight on the loading spring
+    (above 1 it oscillates along the normal), moving in the plane and spinning."""
+    radius = 0.5 * board.particle_diameter
+    weight = -params.mass * board.gravity()[2]
+    state = np.zeros((1, 9))
+    state[0, :3] = board.centre_x + 0.3 * board.pin_pitch, 0.08, radius - overlap * weight / params.stiffness
+    state[0, 3:5] = velocity
+    state[0, 6:] = spin
+    return state
+
+
+def _slid_and_stepped(params, board, start, duration=0.04):
+    runs = [simulate(board, params, start, time_limit=duration, integrator=integrator)
+            for integrator in ("hybrid-sliding", "hybrid")]
+    for run in runs:
+        assert run["pin_contacts"][0] == 0 and run["wall_contacts"][0] == 0 and not run["exited"][0]
+    assert runs[0]["steps"][0] == runs[1]["steps"][0]
+    return runs
+
+
+@pytest.mark.parametrize("preset", ["njit-70", "njit-70-reference"])
+@pytest.mark.parametrize("normal", ["oscillating", "hopping"])
+def test_a_slide_on_the_back_plate_in_substeps_follows_the_stepped_slide(preset, normal):
+    # Thrown sideways and spinning, so that the slip turns under friction and gravity, and
+    # oscillating along the normal, or landing at 1 mm/s to hop along the plate in bounces
+    # that die out (collapsed once they would within 2 ms): 40 ms of Coulomb sliding in
+    # substeps (mean normal force, friction along the slip at each substep's middle)
+    # against 16 080 steps of the contact.
+    config = galton.load_config(preset)
+    start = _on_the_back_plate(config.dem, config.board, (0.2, 0.05), (30.0, -40.0, 10.0), overlap=1.5)
+    if normal == "hopping":
+        start[0, 2], start[0, 5] = 0.5 * config.board.particle_diameter + 1e-9, -1e-3
+    slid, stepped = _slid_and_stepped(config.dem, config.board, start)
+    travel = np.hypot(*(stepped["final_state"][0, :2] - start[0, :2]))
+    assert travel > 0.008
+    assert np.abs(slid["final_state"][0, :2] - stepped["final_state"][0, :2]).max() < 1e-7
+    assert np.abs(slid["final_state"][0, 3:5] - stepped["final_state"][0, 3:5]).max() < 2e-5  # of 0.3 m/s
+    assert np.abs(slid["final_state"][0, 6:9] - stepped["final_state"][0, 6:9]).max() < 3e-2  # of 50 rad/s
+    # substeps hold the normal oscillation's phase: v_z repeats between samples, unlike the steps
+    held = lambda run: (np.diff(run["history"][0, :, 5]) == 0).mean()
+    assert held(slid) > 0.8 and held(stepped) < 0.1
+    if normal == "hopping":  # collapsed: at rest on the loading spring
+        weight = -config.dem.mass * config.board.gravity()[2]
+        assert slid["final_state"][0, 2] == 0.5 * config.board.particle_diameter - weight / config.dem.stiffness
+        assert slid["final_state"][0, 5] == 0.0
+
+
+def test_a_sliding_drop_is_the_same_recorded_or_not():
+    # Substeps end on the sample grid whether samples are kept or not (studies keep none).
+    config = galton.load_config("njit-70")
+    start = initial_states(config.board, config.release, 0, 0, 3)
+    kept, unkept = (simulate(config.board, config.dem, start, time_limit=0.5, histories=histories)
+                    for histories in (True, False))
+    for name in ("final_state", "steps", "pin_contacts"):
+        np.testing.assert_array_equal(kept[name], unkept[name])
+
+
+def test_a_ball_let_go_on_the_tilted_plate_slides_down_as_coulomb_says():
+    # At rest on the plate, no spin: it slides straight down at g sin θ - μ g cos θ (μ = 0.092
+    # far below tan θ / 3.5, so it never rolls), whichever way the slide is integrated.
+    config = galton.load_config("njit-70")
+    board, params = config.board, config.dem
+    start = _on_the_back_plate(params, board)
+    acceleration = -board.gravity()[1] + params.back_plate.friction * board.gravity()[2]
+    for run in _slid_and_stepped(params, board, start):
+        t = run["steps"][0] * params.time_step
+        # 2e-5: the first 10 µs, while the tangential spring stretches to the Coulomb limit
+        assert run["final_state"][0, 1] - start[0, 1] == pytest.approx(-0.5 * acceleration * t**2, rel=2e-5)
+        assert run["final_state"][0, 4] == pytest.approx(-acceleration * t, rel=2e-5)
+        assert run["final_state"][0, 0] == start[0, 0]
+
+
+def test_a_frictionless_slide_in_substeps_conserves_energy_to_rounding():
+    config = galton.load_config("njit-70")
+    params = _dem("njit-70", friction=0.0)
+    start = _on_the_back_plate(params, config.board, (0.2, 0.05), (30.0, -40.0, 10.0))
+    slid, _ = _slid_and_stepped(params, config.board, start)
+    energy = [0.5 * params.mass * (state[3:5] ** 2).sum() - params.mass * state[:2] @ config.board.gravity()[:2]
+              for state in (start[0], slid["final_state"][0])]
+    assert abs(energy[1] - energy[0]) < 1e-9 * 0.5 * params.mass * 0.2**2
+    np.testing.assert_array_equal(slid["final_state"][0, 6:], start[0, 6:])  # no torque without friction
 
 
 @pytest.mark.parametrize("preset", ["njit-90", "njit-70"])

@@ -29,10 +29,11 @@ from galton.map.model import MapParams
 from galton.map.runner import run_map
 
 config = galton.load_config("njit-90", {"board.rows": 6, "board.width": "4 cm"})
-start = initial_states(config.board, config.release, 3, 0, 6)
 out = {}
-for integrator in ("hybrid", "fixed"):
-    runs = [simulate(config.board, config.dem, start, time_limit=2.0, integrator=integrator, device=device)
+tilted = galton.load_config("njit-70", {"board.rows": 6, "board.width": "4 cm"})
+for integrator, board_config in (("hybrid", config), ("fixed", config), ("hybrid-sliding", tilted)):
+    start = initial_states(board_config.board, board_config.release, 3, 0, 6)
+    runs = [simulate(board_config.board, board_config.dem, start, time_limit=2.0, integrator=integrator, device=device)
             for device in ("gpu", "cpu")]
     out[integrator] = {
         "exit_difference_m": float(np.abs(runs[0]["final_state"][:, 0] - runs[1]["final_state"][:, 0]).max()),
@@ -119,7 +120,7 @@ def _compare(env, script=COMPARE):
 def test_gpu_kernels_under_the_cuda_simulator_give_the_cpu_results():
     pytest.importorskip("numba.cuda")
     result = _compare({**os.environ, "NUMBA_ENABLE_CUDASIM": "1"})
-    for integrator in ("hybrid", "fixed"):
+    for integrator in ("hybrid", "fixed", "hybrid-sliding"):  # the last on a tilted board, which slides
         entry = result[integrator]
         assert entry["exited"] == 6 and entry["pin_contacts"] >= 4  # drops that met pins and left
         assert entry["same_counts"] and entry["exit_difference_m"] == 0.0 and entry["history_difference_m"] == 0.0
@@ -151,7 +152,7 @@ def test_pour_gpu_on_the_device_agrees_with_the_cpu():
 @pytest.mark.skipif(not gpu_available() or os.environ.get("NUMBA_ENABLE_CUDASIM") == "1", reason="no CUDA GPU here")
 def test_gpu_kernels_on_the_device_agree_with_the_cpu_to_rounding():
     result = _compare(dict(os.environ))
-    for integrator in ("hybrid", "fixed"):
+    for integrator in ("hybrid", "fixed", "hybrid-sliding"):
         entry = result[integrator]
         assert entry["exited"] == 6 and entry["exit_difference_m"] < 1e-6  # 6 rows: rounding not yet amplified
     assert result["map"]["exit_difference_m"] < 1e-9
@@ -200,7 +201,7 @@ def test_gpu_kernels_compile_to_ptx(monkeypatch):
     from galton.map import gpu as map_gpu
 
     dem = (float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], float64, int64, int64, float64, boolean,
-           float32[:, :, ::1], float64[:, ::1], int64[::1], int64[::1], int64[::1], int64[::1], boolean[::1])
+           boolean, float32[:, :, ::1], float64[:, ::1], int64[::1], int64[::1], int64[::1], int64[::1], boolean[::1])
     ptx, _ = cuda.compile_ptx(gpu._simulate_drops_gpu.py_func, dem, cc=(8, 0))
     assert ".entry" in ptx
     map_signature = (int64, int64, float64, int64, float64, float64, float64, float64, float64[::1], float64[::1],

@@ -32,14 +32,14 @@ else:
 
 @cuda.jit
 def _simulate_drops_gpu(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, hybrid,
-                        history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
+                        slide, history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
     i = cuda.grid(1)
     if i >= initial.shape[0]:
         return
     contacts = cuda.local.array((N_SLOTS, N_COLUMNS), float64)
     n_steps, n_samples, n_pins, n_walls, out = simulate_drop(
         _host_view(initial[i]), _host_view(geometry), _host_view(material), _host_view(surface), dt, steps_per_sample,
-        max_steps, exit_y, True, hybrid, _host_view(history[i]), contacts,
+        max_steps, exit_y, True, hybrid, slide, _host_view(history[i]), contacts,
         _host_view(final_state[i]))
     steps[i] = n_steps
     samples[i] = n_samples
@@ -48,7 +48,8 @@ def _simulate_drops_gpu(initial, geometry, material, surface, dt, steps_per_samp
     exited[i] = out
 
 
-def simulate_drops_gpu(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, hybrid, out):
+def simulate_drops_gpu(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, hybrid, slide,
+                       out):
     """Run drops ``initial[i]`` on the GPU, one thread each; fills the arrays of ``out``
     (the dict :func:`galton.dem.runner.simulate` returns), copying them to the device and
     back. Arguments as for :func:`galton.dem.kernel.simulate_drops`."""
@@ -57,7 +58,7 @@ def simulate_drops_gpu(initial, geometry, material, surface, dt, steps_per_sampl
     blocks = (len(initial) + THREADS_PER_BLOCK - 1) // THREADS_PER_BLOCK
     _simulate_drops_gpu[blocks, THREADS_PER_BLOCK](
         cuda.to_device(np.ascontiguousarray(initial)), cuda.to_device(geometry), cuda.to_device(material),
-        cuda.to_device(np.ascontiguousarray(surface)), dt, steps_per_sample, max_steps, exit_y, hybrid,
+        cuda.to_device(np.ascontiguousarray(surface)), dt, steps_per_sample, max_steps, exit_y, hybrid, slide,
         *(device[name] for name in names))
     cuda.synchronize()
     for name in names:

@@ -27,6 +27,16 @@ N_COLUMNS = len(CONTACT_COLUMNS)
 LATCHING_SPRING, HERTZ_MINDLIN = 0.0, 1.0
 #: A pin's id is row * stride + k, a float (exact below 2**53).
 _PIN_ID_STRIDE = float(1 << 32)
+#: The longest substep of a slide on the back plate, in steps: 80 µs at the default dt,
+#: short next to the 1 ms the sliding velocity takes to change by 1 cm/s.
+SLIDE_STEPS = 32
+#: Hops along the back plate whose bounces would die out within this time (s) are collapsed
+#: into a slide at once: heights below 20 nm (e = 0.9; 0.7 µm at e = 0.6), of no consequence
+#: for pins that stand across the plate, and friction's impulse kept (see :func:`simulate_drop`).
+COLLAPSE_TIME = 2e-3
+#: The most the slip may turn in one substep (rad): the substep's friction is taken along
+#: the slip at its middle, so this bounds that error.
+SLIDE_TURN = 0.05
 
 
 @njit(cache=True, inline="always")
@@ -101,6 +111,14 @@ def _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass, h
 
 
 @njit(cache=True, inline="always")
+def _record(history, sample, x, y, z, vx, vy, vz, wx, wy, wz):
+    """Write one sample of the state into row ``sample`` of ``history``."""
+    history[sample, 0], history[sample, 1], history[sample, 2] = x, y, z
+    history[sample, 3], history[sample, 4], history[sample, 5] = vx, vy, vz
+    history[sample, 6], history[sample, 7], history[sample, 8] = wx, wy, wz
+
+
+@njit(cache=True, inline="always")
 def _fly(steps, dt, x, y, z, vx, vy, vz, wx, wy, wz, ax, ay, az, history, samples, until_sample, steps_per_sample):
     """Advance a free flight by ``steps`` whole time steps on its parabola (exactly what
     velocity Verlet gives under a constant force), recording the samples it passes.
@@ -122,6 +140,62 @@ def _fly(steps, dt, x, y, z, vx, vy, vz, wx, wy, wz, ax, ay, az, history, sample
     t = steps * dt
     return (x + t * (vx + 0.5 * ax * t), y + t * (vy + 0.5 * ay * t), z + t * (vz + 0.5 * az * t),
             vx + ax * t, vy + ay * t, vz + az * t, samples, until_sample)
+
+
+@njit(cache=True, inline="always")
+def _slide_rates(vx, vy, wx, wy, gx, gy, friction, spin, rolling, radius):
+    """Rates of a sphere sliding on the back plate (normal +z): in-plane gravity (gx, gy)
+    (m/s²), Coulomb friction ``friction`` (m/s², μ N / m) against the slip of its contact
+    point, whose torque turns the spin at ``spin`` (rad/s², μ N R / I), and viscous rolling
+    resistance ``rolling`` (1/s) on the in-plane spin.
+
+    Returns (dvx, dvy, dwx, dwy) (m/s², rad/s²) and the slip speed (m/s).
+    """
+    ux = vx - radius * wy  # the contact point, at -R z: v + ω × (-R z)
+    uy = vy + radius * wx
+    slip = math.sqrt(ux * ux + uy * uy)
+    ex, ey = (ux / slip, uy / slip) if slip > 0.0 else (0.0, 0.0)
+    return gx - friction * ex, gy - friction * ey, -spin * ey - rolling * wx, spin * ex - rolling * wy, slip
+
+
+@njit(cache=True, inline="always")
+def _slides(contacts, z, vz, vx, vy, wx, wy, radius, mass, k1, plate, weight_z, dt, collapse_energy):
+    """Whether the sphere is in a sustained slide on the back plate, which
+    :func:`simulate_drop` may integrate in substeps, or is hopping along the plate in a
+    sequence of bounces it may collapse into one; and the slowest slip that keeps it so.
+
+    A sustained slide: the back plate (a latching spring) is the only contact; the normal
+    motion, pressed by the weight's normal part ``weight_z`` (N), is bound (on the K2 line,
+    and force-free where the overlap is below δ0, it comes back before the overlap reaches 0
+    and the contact's history is lost), so that it lasts until something else is touched
+    and its normal force averages the weight; and the contact point slips fast enough that
+    the tangential spring sits at the Coulomb limit after every step, whatever it held.
+    Hops whose energy along the normal (0 at separation, J) is below ``collapse_energy``
+    would die out soon (see :data:`COLLAPSE_TIME`).
+
+    Returns
+    -------
+    (float, bool)
+        That slowest slip (m/s), or -1 if the sphere does neither; whether it hops.
+    """
+    if not (contacts[0, 4] < 0.0 and contacts[1, 4] < 0.0 and contacts[3, 0] == 0.0 and contacts[4, 0] == 0.0
+            and contacts[5, 0] == 0.0 and plate[4] == LATCHING_SPRING and weight_z > 0.0):
+        return -1.0, False
+    overlap, max_overlap, k2 = radius - z, contacts[2, 0], plate[0]
+    unloaded = max_overlap * (1.0 - k1 / k2)  # δ0, where the K2 line meets zero force
+    # The energy of the normal motion on the K2 line (an upper bound of what a contact still
+    # loading will have), 0 at separation.
+    energy = 0.5 * mass * vz * vz - weight_z * overlap
+    if overlap > unloaded:
+        energy += 0.5 * k2 * (overlap - unloaded) ** 2
+    hops = energy > -0.05 * weight_z * max_overlap  # it could come within 5 % of δ_max of separating
+    if hops and energy >= collapse_energy:
+        return -1.0, False
+    # Along the spring at most its force at δ_max (a reload goes a little past it), 10 % over;
+    # a collapsed hop rests at weight_z / K1.
+    min_slip = 4.4 * plate[2] * k1 * max(max_overlap, weight_z / k1) / (plate[1] * dt) if plate[1] > 0.0 else 0.0
+    ux, uy = vx - radius * wy, vy + radius * wx
+    return (min_slip, hops) if ux * ux + uy * uy >= min_slip * min_slip else (-1.0, False)
 
 
 @njit(cache=True, inline="always")
@@ -191,8 +265,9 @@ def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y,
         slot = row & 1
         touching = False
         dy = y + row * row_spacing
-        row_nearest2 = dy * dy  # no pin of this row can be nearer than its line
+        row_nearest2 = math.inf  # no pins above the first row or below the last
         if 0 <= row < rows:
+            row_nearest2 = dy * dy  # no pin of this row can be nearer than its line
             shift = slot * row_offset
             k = math.floor(across - shift + 0.5)  # nearest pin of the row, as a float
             k_low, k_high = (k_low_odd, k_high_odd) if slot else (k_low_even, k_high_even)
@@ -251,7 +326,7 @@ def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y,
 
 @njit(cache=True)
 def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
-                  hybrid, history, contacts, final):
+                  hybrid, slide, history, contacts, final):
     """Integrate one drop from ``initial`` until it exits below ``exit_y`` or ``max_steps``.
 
     It allocates nothing (the caller hands it scratch and output arrays), so the CPU kernel
@@ -291,6 +366,16 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         are integrated step by step as in the fixed-step kernel, and time stays on its grid
         of steps (samples and residence times are whole steps), so the two differ only by
         rounding, which the chaotic flight then amplifies.
+    slide : bool
+        With ``hybrid``: a sustained slide on the back plate (:func:`_slides`: the plate the
+        only contact, its normal oscillation unable to lift off, the contact point slipping)
+        is integrated in substeps of up to :data:`SLIDE_STEPS` steps, as Coulomb sliding
+        under the mean normal force (the weight's normal part), until anything else could
+        be touched within one (:func:`_contact_free_steps`) or the slip slows; the normal
+        oscillation's phase is held meanwhile. Hops along the plate that would die out
+        within :data:`COLLAPSE_TIME` are collapsed into such a slide first. On a tilted
+        board the ball spends most of its stepped time so; a vertical board never presses
+        on a plate, and nothing changes there.
     history : ndarray, shape (max_samples, 9), float32
         Filled with the state at t = 0, s dt, 2 s dt, ... up to the end of the drop, NaN
         after it.
@@ -311,6 +396,21 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     gravity_x, gravity_y, gravity_z = mass * material[3], mass * material[4], mass * material[5]
     half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
     gravity = math.sqrt(material[3] ** 2 + material[4] ** 2 + material[5] ** 2)
+    # A slide's constants (see _slides, _slide_rates): the weight pressing on the back plate,
+    # the accelerations its Coulomb friction and rolling resistance give.
+    plate = table[1]
+    weight_z = -gravity_z
+    sliding_friction = plate[2] * weight_z if plate[1] > 0.0 else 0.0  # N; k_t = 0: a smooth plate
+    slide_friction = sliding_friction / mass
+    slide_spin = sliding_friction * radius / inertia
+    slide_rolling = min(plate[3] * radius * radius * weight_z, inertia / dt) / inertia if plate[3] > 0.0 else 0.0
+    in_plane_gravity = math.sqrt(material[3] ** 2 + material[4] ** 2)
+    slip_growth = in_plane_gravity + slide_friction + slide_spin * radius  # bounds |du/dt| (but rolling)
+    # Hops along the plate that would die out within COLLAPSE_TIME: those leaving at
+    # v < T g_n (1 - e) / (2 e) (the bounces' flights, 2 v / g_n each, shrink by e).
+    restitution = math.sqrt(k1 / plate[0])
+    collapse_speed = COLLAPSE_TIME * weight_z / mass * (1.0 - restitution) / (2.0 * restitution)
+    collapse_energy = 0.5 * mass * collapse_speed * collapse_speed if weight_z > 0.0 else 0.0
 
     x, y, z, vx, vy, vz, wx, wy, wz = (initial[0], initial[1], initial[2], initial[3], initial[4], initial[5],
                                        initial[6], initial[7], initial[8])
@@ -330,9 +430,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     free_steps = 0
     while True:
         if until_sample == 0 and samples < max_samples:
-            history[samples, 0], history[samples, 1], history[samples, 2] = x, y, z
-            history[samples, 3], history[samples, 4], history[samples, 5] = vx, vy, vz
-            history[samples, 6], history[samples, 7], history[samples, 8] = wx, wy, wz
+            _record(history, samples, x, y, z, vx, vy, vz, wx, wy, wz)
             samples += 1
             until_sample = steps_per_sample
         if not first:
@@ -378,6 +476,66 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                     jump, dt, x, y, z, vx, vy, vz, wx, wy, wz, material[3], material[4], material[5], history,
                     samples, until_sample, steps_per_sample)
                 step += jump
+        elif slide and in_contact:
+            min_slip, hops = _slides(contacts, z, vz, vx, vy, wx, wy, radius, mass, k1, plate, weight_z, dt,
+                                     collapse_energy)
+            if hops:
+                # Collapse the hops: the sphere comes to rest on the plate's loading spring now,
+                # and friction takes at once the impulse μ m v_z its remaining bounces would
+                # have given beyond the weight's (the normal momentum they remove).
+                z = radius - weight_z / k1
+                contacts[2, 0] = weight_z / k1
+                impulse = -slide_friction / weight_z * mass * vz  # (μ m (-v_z)) / m, m/s
+                ux, uy = vx - radius * wy, vy + radius * wx
+                slip = math.sqrt(ux * ux + uy * uy)
+                if slip > 0.0:
+                    ex, ey = ux / slip, uy / slip
+                    vx -= impulse * ex
+                    vy -= impulse * ey
+                    wx -= impulse * mass * radius / inertia * ey
+                    wy += impulse * mass * radius / inertia * ex
+                vz = 0.0
+                fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = board_contacts(
+                    x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt,
+                    contacts)
+            while min_slip >= 0.0:
+                substep = min(SLIDE_STEPS, max_steps - step, _contact_free_steps(
+                    math.sqrt(nearest2) - reach, x - radius, width - radius - x, y - exit_y, math.inf, vx, vy, 0.0,
+                    in_plane_gravity + slide_friction, dt, max_steps))
+                # Substeps end on the sample grid, recorded or not: a drop is the same either way.
+                substep = min(substep, steps_per_sample - step % steps_per_sample)
+                ax, ay, alpha_x, alpha_y, slip = _slide_rates(vx, vy, wx, wy, material[3], material[4], slide_friction,
+                                                              slide_spin, slide_rolling, radius)
+                if slide_friction > 0.0:
+                    turn_rate = slip_growth + slide_rolling * radius * math.sqrt(wx * wx + wy * wy)
+                    substep = min(substep, int(SLIDE_TURN * slip / (turn_rate * dt)))
+                if substep < 2:
+                    break
+                h = substep * dt
+                # Midpoint rule: the rates at the half-way state carry the whole substep.
+                ax, ay, alpha_x, alpha_y, slip = _slide_rates(
+                    vx + 0.5 * h * ax, vy + 0.5 * h * ay, wx + 0.5 * h * alpha_x, wy + 0.5 * h * alpha_y, material[3],
+                    material[4], slide_friction, slide_spin, slide_rolling, radius)
+                end_vx, end_vy, end_wx, end_wy = vx + h * ax, vy + h * ay, wx + h * alpha_x, wy + h * alpha_y
+                end_ux, end_uy = end_vx - radius * end_wy, end_vy + radius * end_wx
+                if slip < min_slip or end_ux * end_ux + end_uy * end_uy < min_slip * min_slip:
+                    break  # the slip could stop within it: step
+                x += 0.5 * h * (vx + end_vx)
+                y += 0.5 * h * (vy + end_vy)
+                vx, vy, wx, wy = end_vx, end_vy, end_wx, end_wy
+                step += substep
+                until_sample -= substep
+                fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = board_contacts(
+                    x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt,
+                    contacts)
+                pin_contacts += new_pins
+                wall_contacts += new_walls
+                if until_sample == 0 and samples < max_samples:
+                    _record(history, samples, x, y, z, vx, vy, vz, wx, wy, wz)
+                    samples += 1
+                    until_sample = steps_per_sample
+                if y < exit_y or step >= max_steps:
+                    break
     final[0], final[1], final[2], final[3], final[4], final[5] = x, y, z, vx, vy, vz
     final[6], final[7], final[8] = wx, wy, wz
     for sample in range(samples, max_samples):
@@ -388,7 +546,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
 
 @njit(parallel=True, cache=True, nogil=True)
 def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, max_steps, exit_y, skip_free_flight,
-                   hybrid, history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
+                   hybrid, slide, history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
     """Run drops ``initial[i]`` in parallel; each fills row i of every output array.
 
     Outputs: ``history`` (n, max_samples, 9) float32; ``final_state`` (n, 9); ``steps``,
@@ -399,7 +557,7 @@ def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, m
         contacts = np.empty((N_SLOTS, N_COLUMNS))
         n_steps, n_samples, n_pins, n_walls, out = simulate_drop(initial[i], geometry, material, surface, dt,
                                                                  steps_per_sample, max_steps, exit_y, skip_free_flight,
-                                                                 hybrid, history[i], contacts,
+                                                                 hybrid, slide, history[i], contacts,
                                                                  final_state[i])
         steps[i] = n_steps
         samples[i] = n_samples

@@ -150,7 +150,7 @@ class DemParams:
     time_step: float
     sample_interval: float
     time_limit: float
-    integrator: str = "hybrid"
+    integrator: str = "hybrid-sliding"
     device: str = "cpu"
     hertz: tuple = ((0.0, 0.0, 0.0),) * len(SURFACES)
     contact_time: float = None
@@ -204,7 +204,7 @@ def sphere_mass(diameter, density):
 
 def make_dem_params(particle_diameter, surfaces, density=7900.0, stiffness=None, max_overlap=0.005,
                     overlap_reference_speed=1.0, steps_per_collision=20, time_step=None, sample_interval=1e-3,
-                    time_limit=30.0, integrator="hybrid", device="cpu", pin_diameter=None, pin_shape="cylinder",
+                    time_limit=30.0, integrator="hybrid-sliding", device="cpu", pin_diameter=None, pin_shape="cylinder",
                     youngs_modulus=STEEL_MODULUS, poisson_ratio=STEEL_POISSON):
     """Resolve user-level DEM settings into :class:`DemParams`.
 

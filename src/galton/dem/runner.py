@@ -16,6 +16,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
+from ..choices import HYBRIDS
 from ..errors import ConfigError
 from ..cluster import run_points
 from ..geometry import board_attrs
@@ -124,7 +125,7 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
         False searches at every step, the reference the optimisation is tested against.
         Only the fixed-step integrator uses it.
     integrator : str, optional
-        Override of ``params.integrator`` ("fixed" or "hybrid").
+        Override of ``params.integrator`` (one of :data:`galton.choices.INTEGRATORS`).
     device : str, optional
         Override of ``params.device`` ("cpu" or "gpu"; see :mod:`galton.dem.gpu`).
     history : ndarray, optional
@@ -152,7 +153,8 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
         "wall_contacts": np.empty(n, dtype=np.int64),
         "exited": np.empty(n, dtype=np.bool_),
     }
-    hybrid = (integrator or params.integrator) == "hybrid"
+    integrator = integrator or params.integrator
+    hybrid, slide = integrator in HYBRIDS, integrator == "hybrid-sliding"
     if (device or params.device) == "gpu":
         from ..resources import check_gpu
 
@@ -160,12 +162,12 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
         from .gpu import simulate_drops_gpu
 
         simulate_drops_gpu(initial, geometry, material, surface, params.time_step, params.steps_per_sample, max_steps,
-                           exit_y, hybrid, out)
+                           exit_y, hybrid, slide, out)
         return out
     previous = numba.set_parallel_chunksize(1)  # drops differ in length: hand them out one by one
     try:
         simulate_drops(initial, geometry, material, surface, params.time_step, params.steps_per_sample, max_steps, exit_y,
-                       skip_free_flight, hybrid, out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
+                       skip_free_flight, hybrid, slide, out["history"], out["final_state"], out["steps"], out["samples"], out["pin_contacts"],
                        out["wall_contacts"], out["exited"])
     finally:
         numba.set_parallel_chunksize(previous)
