@@ -35,6 +35,27 @@ def test_dem_histories_read_back_nan_after_each_end(tmp_path):
     assert np.isnan(back[0, 2:]).all() and np.isfinite(back[0, :2]).all() and np.isfinite(back[1]).all()
 
 
+def test_a_runner_store_reads_nan_past_each_end_unmasked(tmp_path, monkeypatch):
+    # The DEM runner's store says its histories are NaN past each end, so loading skips the
+    # mask; what it reads is what the masked read gives, bit for bit.
+    import galton
+    from galton import io
+    from galton.dem.runner import run_dem
+
+    config = galton.load_config("njit-90", {"board.rows": 4, "board.width": "3 cm"})
+    run_dem(config, drops=6, seed=1, store=tmp_path / "e.zarr", batch_size=3)
+    unmasked = load_ensemble(tmp_path / "e.zarr")
+    lengths = unmasked.n_samples.values
+    assert unmasked.x.attrs[io.PAST_END] == "NaN" and lengths.min() < lengths.max()
+    monkeypatch.setattr(io, "PAST_END", "another attribute")  # as an older store reads
+    masked = load_ensemble(tmp_path / "e.zarr")
+    for name in ("x", "vy", "wz"):
+        np.testing.assert_array_equal(unmasked[name].values, masked[name].values)
+    x = unmasked.x.values
+    for drop, length in enumerate(lengths):
+        assert np.isfinite(x[drop, :length]).all() and np.isnan(x[drop, length:]).all()
+
+
 def test_settings_round_trip_through_toml():
     import tomllib
 

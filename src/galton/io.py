@@ -61,6 +61,10 @@ def save_netcdf(ds, path):
         ds.to_netcdf(temporary)
 
 
+#: The attribute of a stored history saying what it holds past each drop's end.
+PAST_END = "past_each_end"
+
+
 def load_ensemble(path):
     """Open an ensemble written by galton (Zarr store or NetCDF file), lazily.
 
@@ -68,6 +72,7 @@ def load_ensemble(path):
     library in use gives to chunks that were never written.
     """
     path = Path(path)
+    nan_filled = False  # the store itself reads NaN where nothing was written
     if path.suffix == ".nc":
         ds = xr.open_dataset(path)
     else:
@@ -78,7 +83,10 @@ def load_ensemble(path):
         # Small, and read by every analysis: once, now, each in one call (not a task per chunk).
         ds = ds.assign({name: variable.copy(data=group[name][...]) for name, variable in ds.data_vars.items()
                         if variable.dims == ("drop_id",)})
-    if ds.attrs.get("model") == "dem" and "n_samples" in ds and "sample" in ds.dims:
+        # A DEM runner's store says its histories are NaN past each drop's end, written so and
+        # NaN where never written: then no mask is needed (it cost a quarter of the reading).
+        nan_filled = all(group[name].attrs.get(PAST_END) == "NaN" for name in HISTORY if name in group)
+    if ds.attrs.get("model") == "dem" and "n_samples" in ds and "sample" in ds.dims and not nan_filled:
         import dask.array as da
 
         # lazy, like the histories it masks: a NumPy mask would be copied into every variable's graph

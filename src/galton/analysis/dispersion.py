@@ -6,7 +6,6 @@ Inputs are displacements from the release point (m), times (s) and heights (m).
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 #: Points of the radial curve used in its fit: those with N / N0 at most this.
 RADIAL_FIT_FRACTION = 0.95
@@ -80,10 +79,10 @@ def radial_dispersion(displacement, residence_time=None):
     n0 = len(radius)
     if n0 < 3:
         raise ValueError("the radial method needs at least 3 drops")
-    r_squared, log_ratio, fit_mask, fit = _radial_fit(radius)
-    diffusion = None if residence_time is None else float(fit.slope / (4.0 * residence_time))
-    return RadialResult(r_squared, log_ratio, fit_mask, float(fit.slope), _slope_stderr(radius),
-                        float(fit.intercept), diffusion)
+    r_squared, log_ratio, fit_mask, (slope, intercept) = _radial_fit(radius)
+    diffusion = None if residence_time is None else float(slope / (4.0 * residence_time))
+    return RadialResult(r_squared, log_ratio, fit_mask, float(slope), _slope_stderr(radius), float(intercept),
+                        diffusion)
 
 
 def _radial_fit(radius):
@@ -93,7 +92,16 @@ def _radial_fit(radius):
     inside = np.searchsorted(radius, radius, side="left")
     log_ratio = np.log(n0 / (n0 - inside))
     fit_mask = inside / n0 <= RADIAL_FIT_FRACTION
-    return radius**2, log_ratio, fit_mask, stats.linregress(log_ratio[fit_mask], radius[fit_mask] ** 2)
+    return radius**2, log_ratio, fit_mask, _line(log_ratio[fit_mask], radius[fit_mask] ** 2)
+
+
+def _line(x, y):
+    """Least-squares (slope, intercept) of y on x, by scipy.stats.linregress's own arithmetic
+    (the same numbers bit for bit) without its per-call checks, which cost 30 times the fit
+    in the bootstrap's hundred fits per ensemble."""
+    ssxm, ssxym, _, _ = np.cov(x, y, bias=1).flat
+    slope = ssxym / ssxm
+    return slope, np.mean(y, None) - slope * np.mean(x, None)
 
 
 def _slope_stderr(radius, resamples=RADIAL_BOOTSTRAP, largest=RADIAL_BOOTSTRAP_SIZE, seed=0):
@@ -103,7 +111,7 @@ def _slope_stderr(radius, resamples=RADIAL_BOOTSTRAP, largest=RADIAL_BOOTSTRAP_S
     any statistic whose error falls as 1/sqrt(n)."""
     rng = np.random.default_rng(seed)
     size = min(len(radius), largest)
-    slopes = [_radial_fit(rng.choice(radius, size))[3].slope for _ in range(resamples)]
+    slopes = [_radial_fit(rng.choice(radius, size))[3][0] for _ in range(resamples)]
     return float(np.std(slopes, ddof=1) * np.sqrt(size / len(radius)))
 
 

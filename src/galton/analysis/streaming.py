@@ -120,6 +120,19 @@ class HistoryLags:
         with self._lock:
             return self._done.setdefault(key, result)
 
+    def positions(self):
+        """x (m, float32) of every exited drop added, in drop order, NaN past each drop's end:
+        the stored histories' x of those drops, without reading the store again."""
+        with self._lock:
+            kept = [self._batches[key] for key in sorted(self._batches)]
+        width = max((batch[2].shape[1] for batch in kept), default=0)
+        x = np.full((sum(len(batch[1]) for batch in kept), width), np.nan, dtype=np.float32)
+        row = 0
+        for _, lengths, batch_x, _ in kept:
+            x[row:row + len(lengths), :batch_x.shape[1]] = batch_x
+            row += len(lengths)
+        return x
+
     def gathered(self):
         """(drop ids, lengths, msd, vacf) of every exited drop added, in drop order; the lag
         arrays are NaN-padded to the longest."""
@@ -130,6 +143,11 @@ class HistoryLags:
                 return self._gathered
             keys = sorted(self._batches)
         entries = [(self._batches[key], self._lags_of(key)) for key in keys]
+        if len(entries) == 1:  # one batch (a subset's): its arrays are already NaN-padded
+            (ids, lengths, _, _), (msd, vacf) = entries[0]
+            with self._lock:
+                self._gathered = (ids, lengths, msd, vacf)
+            return self._gathered
         ids = np.concatenate([kept[0] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
         lengths = np.concatenate([kept[1] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
         width = max((lags[0].shape[1] for _, lags in entries), default=0)

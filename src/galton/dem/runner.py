@@ -20,8 +20,8 @@ from ..choices import HYBRIDS
 from ..errors import ConfigError
 from ..cluster import run_points
 from ..geometry import board_attrs
-from ..io import (atomic_output, batch_checksum, consolidate_store, damaged_batches, load_ensemble, open_checked,
-                  settings_to_toml, software_versions)
+from ..io import (PAST_END, atomic_output, batch_checksum, consolidate_store, damaged_batches, load_ensemble,
+                  open_checked, settings_to_toml, software_versions)
 from ..resources import check_memory
 from ..rng import MAX_SEED, SPIN_COUNTERS, Z_COUNTER, release_offsets, uniform_draws
 from ..state import STATE
@@ -502,11 +502,13 @@ def _create_store(store, drops, max_samples, batch_size, attrs, interval):
     for name, dtype in PER_DROP.items():
         root.create_array(name, shape=(drops,), chunks=(batch_size,), dtype=dtype, fill_value=0,
                           dimension_names=["drop_id"])
-    # Samples never written (past every drop's end) read back as NaN, not 0.
+    # Samples never written (past every drop's end) read back as NaN, not 0, and the kernel
+    # writes NaN past each drop's end: a store that says so needs no mask on reading.
     for name in STATE:
         root.create_array(name, shape=(drops, max_samples), chunks=(batch_size, min(HISTORY_CHUNK, max_samples)),
                           dtype=np.float32, fill_value=np.nan, compressors=ZstdCodec(level=HISTORY_CODEC_LEVEL),
-                          dimension_names=["drop_id", "sample"], attributes={"coordinates": "time"})
+                          dimension_names=["drop_id", "sample"],
+                          attributes={"coordinates": "time", PAST_END: "NaN"})
 
 
 def _json_ready(attrs):

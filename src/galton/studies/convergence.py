@@ -133,8 +133,7 @@ def ergodicity_of_run(ds, seed=0, lags=None):
         return None
     exited = ds.exited.values.astype(bool)
     dt = float(ds.attrs["sample_interval_s"])
-    time_averaged = None
-    if lags is not None:
-        _, lengths, msd, _ = lags.gathered()
-        time_averaged = msd_from_lags(msd, lengths, dt, seed=seed)
-    return ergodicity(ds.x.values[exited], dt, seed=seed, time_averaged=time_averaged)
+    if lags is None:
+        return ergodicity(ds.x.values[exited], dt, seed=seed)
+    _, lengths, msd, _ = lags.gathered()
+    return ergodicity(lags.positions(), dt, seed=seed, time_averaged=msd_from_lags(msd, lengths, dt, seed=seed))
