@@ -430,13 +430,16 @@ def test_a_slide_on_the_back_plate_in_substeps_follows_the_stepped_slide(preset,
 
 
 def test_a_sliding_drop_is_the_same_recorded_or_not():
-    # Substeps end on the sample grid whether samples are kept or not (studies keep none).
+    # Substeps end on the sample grid whether samples are kept or not (studies keep none),
+    # and every sample of the grid is kept.
     config = galton.load_config("njit-70")
-    start = initial_states(config.board, config.release, 0, 0, 3)
-    kept, unkept = (simulate(config.board, config.dem, start, time_limit=0.5, histories=histories)
+    start = initial_states(config.board, config.release, 0, 0, 12)
+    kept, unkept = (simulate(config.board, config.dem, start, time_limit=2.0, histories=histories)
                     for histories in (True, False))
     for name in ("final_state", "steps", "pin_contacts"):
         np.testing.assert_array_equal(kept[name], unkept[name])
+    np.testing.assert_array_equal(kept["samples"], kept["steps"] // config.dem.steps_per_sample + 1)
+    assert not np.isnan(kept["history"][np.arange(12), kept["samples"] - 1]).any()
 
 
 def test_a_ball_let_go_on_the_tilted_plate_slides_down_as_coulomb_says():
