@@ -99,6 +99,8 @@ def _line(x, y):
     """Least-squares (slope, intercept) of y on x, by scipy.stats.linregress's own arithmetic
     (the same numbers bit for bit) without its per-call checks, which cost 30 times the fit
     in the bootstrap's hundred fits per ensemble."""
+    if len(x) == 0 or np.amax(x) == np.amin(x):  # as linregress refuses them
+        raise ValueError("cannot fit a line: all x values are identical" if len(x) else "no points to fit")
     ssxm, ssxym, _, _ = np.cov(x, y, bias=1).flat
     slope = ssxym / ssxm
     return slope, np.mean(y, None) - slope * np.mean(x, None)
