@@ -20,8 +20,8 @@ import numba
 import galton
 from galton.dem.runner import initial_states, run_dem, simulate
 
-WAYS = {"hybrid-sliding": ("hybrid-sliding", True), "hybrid": ("hybrid", True), "fixed, skipping free flight": ("fixed", True),
-        "fixed, search every step": ("fixed", False)}
+WAYS = {"hybrid-sliding": ("hybrid-sliding", True), "hybrid": ("hybrid", True),
+        "fixed, skipping free flight": ("fixed", True), "fixed, search every step": ("fixed", False)}
 
 
 def main():

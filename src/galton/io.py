@@ -72,7 +72,7 @@ def load_ensemble(path):
     library in use gives to chunks that were never written.
     """
     path = Path(path)
-    nan_filled = False  # the store itself reads NaN where nothing was written
+    nan_filled = False  # the histories are NaN past each drop's end as stored (see PAST_END)
     if path.suffix == ".nc":
         ds = xr.open_dataset(path)
     else:

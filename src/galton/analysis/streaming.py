@@ -125,13 +125,7 @@ class HistoryLags:
         the stored histories' x of those drops, without reading the store again."""
         with self._lock:
             kept = [self._batches[key] for key in sorted(self._batches)]
-        width = max((batch[2].shape[1] for batch in kept), default=0)
-        x = np.full((sum(len(batch[1]) for batch in kept), width), np.nan, dtype=np.float32)
-        row = 0
-        for _, lengths, batch_x, _ in kept:
-            x[row:row + len(lengths), :batch_x.shape[1]] = batch_x
-            row += len(lengths)
-        return x
+        return _stacked([batch[2] for batch in kept], np.float32)
 
     def gathered(self):
         """(drop ids, lengths, msd, vacf) of every exited drop added, in drop order; the lag
@@ -143,21 +137,24 @@ class HistoryLags:
                 return self._gathered
             keys = sorted(self._batches)
         entries = [(self._batches[key], self._lags_of(key)) for key in keys]
-        if len(entries) == 1:  # one batch (a subset's): its arrays are already NaN-padded
-            (ids, lengths, _, _), (msd, vacf) = entries[0]
-            with self._lock:
-                self._gathered = (ids, lengths, msd, vacf)
-            return self._gathered
         ids = np.concatenate([kept[0] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
         lengths = np.concatenate([kept[1] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
-        width = max((lags[0].shape[1] for _, lags in entries), default=0)
-        msd, vacf = np.full((len(ids), width), np.nan), np.full((len(ids), width), np.nan)
-        row = 0
-        for kept, (batch_msd, batch_vacf) in entries:
-            rows = slice(row, row + len(kept[1]))
-            msd[rows, :batch_msd.shape[1]] = batch_msd
-            vacf[rows, :batch_vacf.shape[1]] = batch_vacf
-            row += len(kept[1])
+        msd = _stacked([lags[0] for _, lags in entries])
+        vacf = _stacked([lags[1] for _, lags in entries])
         with self._lock:
             self._gathered = (ids, lengths, msd, vacf)
         return self._gathered
+
+
+def _stacked(arrays, dtype=np.float64):
+    """The rows of ``arrays`` (each NaN past its series' ends) one under another, NaN-padded
+    to the widest; a single array is returned as it is (a subset's one batch: no copy)."""
+    if len(arrays) == 1:
+        return arrays[0]
+    width = max((a.shape[1] for a in arrays), default=0)
+    stacked = np.full((sum(len(a) for a in arrays), width), np.nan, dtype=dtype)
+    row = 0
+    for a in arrays:
+        stacked[row:row + len(a), :a.shape[1]] = a
+        row += len(a)
+    return stacked

@@ -498,13 +498,10 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = board_contacts(
                     x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt,
                     contacts)
-            entering = True
-            while min_slip >= 0.0:
-                # Substeps end on the sample grid, recorded or not: a drop is the same either
-                # way. A step that ended on it leaves its sample to the loop's top: no slide now.
-                if entering and step % steps_per_sample == 0:
-                    break
-                entering = False
+            # Substeps end on the sample grid, recorded or not: a drop is the same either way.
+            # A step that ended on it leaves its sample to the loop's top: no slide now.
+            sliding = min_slip >= 0.0 and step % steps_per_sample != 0
+            while sliding:
                 substep = min(SLIDE_STEPS, max_steps - step, _contact_free_steps(
                     math.sqrt(nearest2) - reach, x - radius, width - radius - x, y - exit_y, math.inf, vx, vy, 0.0,
                     in_plane_gravity + slide_friction, dt, max_steps))

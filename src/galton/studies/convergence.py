@@ -131,9 +131,8 @@ def ergodicity_of_run(ds, seed=0, lags=None):
     None for a run without histories."""
     if ds.attrs["model"] != "dem" or "x" not in ds:
         return None
-    exited = ds.exited.values.astype(bool)
     dt = float(ds.attrs["sample_interval_s"])
     if lags is None:
-        return ergodicity(ds.x.values[exited], dt, seed=seed)
+        return ergodicity(ds.x.values[ds.exited.values.astype(bool)], dt, seed=seed)
     _, lengths, msd, _ = lags.gathered()
     return ergodicity(lags.positions(), dt, seed=seed, time_averaged=msd_from_lags(msd, lengths, dt, seed=seed))
