@@ -144,7 +144,7 @@ def test_the_viewer_plays_and_a_drop_can_be_picked(dem_run, tmp_path):
     assert report["errors"] == [] and "Uncaught" not in done.stderr
     assert report["after"] - report["before"] > 0.5  # the clock advanced while playing (1 s at 1x)
     assert report["target"] >= 0 and report["chosen"] == report["target"]  # the drop under the click was picked
-    assert report["drops"] == 12
+    assert report["drops"] == 12 and report["shownAtEnd"] == 0  # every drop has left the board
 
 
 def test_the_report_links_a_runs_viewer(dem_run, tmp_path):

@@ -57,6 +57,85 @@ def test_head_on_collision_restitution_and_momentum():
     assert pour.arrays["ints"][:, kernel.BALLS].tolist() == [1, 1]
 
 
+def _thrown_together(skin_factor):
+    """Eight balls thrown at each other in the open space over the first row (frictionless,
+    elastic, under gravity), for 60 ms; ``skin_factor`` scales how far a flight may go
+    (0: every ball stepped at every step). Returns (positions, velocities, ball-steps,
+    ball-ball contacts)."""
+    smooth = {"restitution": 1.0, "friction": 0.0, "tangential_restitution": -1.0}
+    config = load_config("njit-90", {**SMALL, "pour.sleep_distance": "0 m",
+                                     **{f"balls.{key}": value for key, value in smooth.items()}})
+    d, centre = config.board.particle_diameter, config.board.centre_x
+    rng = np.random.default_rng(4)
+    initial = np.zeros((8, 9))
+    angle = np.arange(8) * 2 * np.pi / 8
+    initial[:, 0] = centre + 2.2 * d * np.cos(angle)
+    initial[:, 1] = 0.03 + 2.2 * d * np.sin(angle)
+    initial[:, 2] = 0.5 * config.board.plate_gap
+    speed = rng.uniform(0.05, 0.3, 8)  # towards the middle, a little off: pairs meet and part
+    initial[:, 3] = -speed * np.cos(angle + rng.uniform(-0.3, 0.3, 8))
+    initial[:, 4] = -speed * np.sin(angle + rng.uniform(-0.3, 0.3, 8))
+    pour = Pour.start(config, initial=initial, release_steps=np.zeros(8, dtype=np.int64))
+    pour.inputs["settings"][3] *= skin_factor
+    pour_to_end(pour, 0.06)
+    ints = pour.arrays["ints"]
+    return pour.positions(), pour.velocities(), int(pour.arrays["counters"][kernel.BALL_STEPS]), \
+        int(ints[:, kernel.BALLS].sum())
+
+
+def test_pair_flights_follow_the_steps():
+    """Balls flying near each other (two parabolas under one gravity: uniform relative
+    motion) land before they touch: the same collisions as when every ball is stepped at
+    every step, to rounding, in a twentieth of the steps (a pair moving apart needs none)."""
+    flown, flown_velocity, flown_steps, contacts = _thrown_together(1.0)
+    stepped, stepped_velocity, stepped_steps, stepped_contacts = _thrown_together(0.0)
+    assert contacts == stepped_contacts >= 6, "the test must include ball-ball collisions"
+    assert flown_steps < 0.05 * stepped_steps, "the balls must fly between their collisions"
+    np.testing.assert_allclose(flown, stepped, rtol=0, atol=2e-8)  # a step late: ~1e-6 m
+    np.testing.assert_allclose(flown_velocity, stepped_velocity, rtol=0, atol=1e-6)
+
+
+def test_a_ball_balanced_on_a_pin_is_not_held_there():
+    """Let go at rest a micrometre off a pin's top, a ball stays near it longer than a bin's
+    sleep time (toppling grows e-fold in sqrt((R + r) / g), 16 ms on njit-90): it must topple
+    and fall on, not be held asleep on the board as a pin for the next."""
+    config = load_config("njit-90", {**SMALL, "pour.balls": 1})
+    board = config.board
+    pin_x = board.pin_positions()[2, 1]  # the first row's third pin
+    initial = np.zeros((1, 9))
+    initial[0, 0] = pin_x + 1e-6
+    initial[0, 1] = 0.5 * (board.particle_diameter + board.pin_diameter) * (1 - 1e-4)
+    initial[0, 2] = 0.5 * board.plate_gap
+    pour = Pour.start(config, initial=initial, release_steps=np.zeros(1, dtype=np.int64))
+    assert pour_to_end(pour, 5.0) == kernel.SETTLED
+    assert pour.positions()[0, 1] < -board.height
+
+
+def _hopping_on_the_floor(height):
+    """(time, s) a ball let go ``height`` (m) over a bin's floor, at rest, falls asleep."""
+    from galton.dem.pour_params import bins_geometry
+
+    config = load_config("njit-90", {**SMALL, "pour.balls": 1})
+    board = config.board
+    dividers, floor_y, _ = bins_geometry(board, config.pour)
+    initial = np.zeros((1, 9))
+    initial[0, 0] = 0.5 * (dividers[2] + dividers[3])
+    initial[0, 1] = floor_y + 0.5 * board.particle_diameter + height
+    initial[0, 2] = 0.5 * board.plate_gap
+    pour = Pour.start(config, initial=initial, release_steps=np.zeros(1, dtype=np.int64))
+    assert pour_to_end(pour, 2.0) == kernel.SETTLED
+    return pour.step * pour.dt
+
+
+def test_a_ball_hopping_in_a_bin_sleeps_once_its_hops_stay_small():
+    """In a bin, the time a ball hops counts towards its sleep: let go 10 µm over the floor
+    (every hop under the sleep distance, 32 µm), it is asleep one sleep time (0.02 s) later;
+    let go 1 mm over it, its hops (e = 0.9: each e² as high) take 17 bounces, 0.24 s, to
+    stay under the sleep distance, and it sleeps only after most of that."""
+    assert 0.02 <= _hopping_on_the_floor(10e-6) < 0.0215
+    assert 0.22 < _hopping_on_the_floor(1e-3) < 0.3
+
+
 def _elastic_pour_drift(steps_per_collision):
     """Largest spread of the energy of twelve elastic (e = 1), frictionless, smooth balls
     poured through a small board into its bins, over the moments no contact is open, in units
@@ -191,6 +270,47 @@ def test_run_pour_writes_a_store_and_detects_a_clog(tmp_path):
     pixels = np.asarray(image.convert("RGB")).reshape(-1, 3)
     ball_pixels = int(np.all(np.abs(pixels.astype(int) - np.array(BALL)) < 40, axis=1).sum())
     assert ball_pixels > 3 * np.isfinite(frame).sum()
+
+
+def test_the_viewer_plays_a_pour_into_its_bins(tmp_path):
+    """`galton view` of a pour: each ball from its own release time, its path kept up to the
+    frame it stopped on and drawn at rest from then on; the page plays in a browser."""
+    import base64
+    import json
+    import shutil
+
+    from galton.cli import main
+    from galton.viewer import QUANTUM
+
+    config = load_config("njit-90", {**SMALL, "pour.balls": 20, "pour.feed_rate": "30 / s"})
+    ds = run_pour(config, tmp_path)
+    assert ds.attrs["outcome"] == "settled"
+    assert main(["view", str(tmp_path)]) == 0
+    text = (tmp_path / "viewer.html").read_text()
+    start = text.index("const DATA = ") + len("const DATA = ")
+    data = json.loads(text[start:text.index(";\n", start)])
+    frames, interval = ds.sizes["frame"], ds.attrs["frame_interval_s"]
+    first = np.ceil(ds.release_time.values / interval - 1e-9).astype(int)  # each from its first frame
+    np.testing.assert_allclose(data["pour"]["release"], first * interval)
+    assert len(data["pour"]["dividers_m"]) == len(ds.attrs["bin_edges_m"]) - 2
+    cut = [count < frames - f for count, f in zip(data["counts"], first)]  # kept up to where it came to rest
+    assert sum(cut) >= 0.75 * len(cut)  # (a ball set moving by a later one moves on nearly to the end)
+    ends = np.cumsum(data["counts"]) - 1
+    paths = np.frombuffer(base64.b64decode(data["paths"]), dtype="<i2").reshape(-1, 2) * QUANTUM
+    np.testing.assert_allclose(paths[ends], np.column_stack([ds.x.values[-1], ds.y.values[-1]]), atol=QUANTUM)
+    assert main(["view", str(tmp_path), "--stagger", "0.1s"]) == 2  # a pour keeps its own release times
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no Chromium here (Debian: apt-get install chromium); .ci/run installs it")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=4000", "--enable-logging=stderr"]
+    done = subprocess.run([browser, *flags, "--dump-dom", (tmp_path / "viewer.html").as_uri() + "#selftest"],
+                          capture_output=True, text=True, timeout=120)
+    start = done.stdout.index('<pre id="selftest">') + len('<pre id="selftest">')
+    report = json.loads(done.stdout[start:done.stdout.index("</pre>", start)].replace("&quot;", '"'))
+    assert report["errors"] == [] and "Uncaught" not in done.stderr
+    assert report["after"] - report["before"] > 0.5
+    assert report["target"] >= 0 and report["chosen"] == report["target"]
+    assert report["drops"] == 20 and report["shownAtEnd"] == 20  # all at rest in the bins
 
 
 class _InterruptAfter:

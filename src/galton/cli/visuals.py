@@ -41,8 +41,10 @@ def add_commands(commands):
                             "the run's drops over the board on a canvas: play, pause, scrub, speed, click a drop "
                             "to follow it and see its path, the exit histogram building. Trajectories are "
                             "downsampled to what a screen shows (--drops drops, DEM 60 samples per simulated "
-                            "second). `galton report` links a folder's viewer.html.")
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `galton run` or `galton map`")
+                            "second). A pour's folder plays its balls from their own release times, all at "
+                            "once, into its bins. `galton report` links a folder's viewer.html.")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `galton run`, `galton map` or "
+                   "`galton pour`")
     p.add_argument("--out", help="the HTML file (default RUN_DIR/viewer.html)")
     p.add_argument("--drops", type=int, default=1500, help="drops in the page (default 1500)")
     p.add_argument("--stagger", help="time between releases: DEM a time (default 0.05s), map rows (default 0.1)")
@@ -118,11 +120,13 @@ def cmd_animate(args):
     return 0
 
 
-def _animate_pour(args, folder, out, suffix, size, fps):
-    """`galton animate` of a pour's folder: its frames, every ball from its own release."""
+def _finished_pour(folder, balls):
+    """(dataset, board, :class:`Tracks` of its first ``balls`` balls, their release times
+    (s), its bins as (edges, floor y, divider top y, divider thickness) (m)) of the finished
+    pour in ``folder``."""
     import numpy as np
 
-    from ..animation import Renderer, schedule, tracks_of_pour, write_time_series, write_video
+    from ..animation import tracks_of_pour
     from ..config import config_from_toml
     from ..dem.pour import open_pour
 
@@ -130,15 +134,23 @@ def _animate_pour(args, folder, out, suffix, size, fps):
     if "outcome" not in ds.attrs:
         raise ConfigError("RUN_DIR", str(folder), "the pour is not finished: complete it with `galton pour --resume`")
     board = config_from_toml(ds.attrs["config_toml"]).board
-    tracks, release = tracks_of_pour(ds, args.drops or ds.sizes["ball_id"])
+    tracks, release = tracks_of_pour(ds, balls or ds.sizes["ball_id"])
+    bins = (np.asarray(ds.attrs["bin_edges_m"]), ds.attrs["bin_floor_m"], ds.attrs["divider_top_m"],
+            ds.attrs["divider_thickness_m"])
+    return ds, board, tracks, release, bins
+
+
+def _animate_pour(args, folder, out, suffix, size, fps):
+    """`galton animate` of a pour's folder: its frames, every ball from its own release."""
+    from ..animation import Renderer, schedule, write_time_series, write_video
+
+    ds, board, tracks, release, bins = _finished_pour(folder, args.drops)
     plan = schedule(tracks, 0.0, args.speed or 1.0, fps, args.duration, release=release)
     if suffix == ".pvd":
         step = _time_option("--step", args.step, True, ds.attrs["frame_interval_s"], 1.0)
         count = write_time_series(tracks, plan, board, out, step)
         print(f"{len(tracks.lengths)} balls in {count} time steps: wrote {out} (open it in ParaView and press play)")
         return 0
-    edges = np.asarray(ds.attrs["bin_edges_m"])
-    bins = (edges, ds.attrs["bin_floor_m"], ds.attrs["divider_top_m"], ds.attrs["divider_thickness_m"])
     renderer = Renderer(board, tracks, plan, size, f"{ds.attrs.get('config_name', '')}: pour", bins=bins)
     frames = write_video(renderer, out, progress=not args.no_progress)
     print(f"{len(tracks.lengths)} balls, {frames} frames ({frames / fps:.1f} s at {fps:g} fps, {size[0]}x{size[1]}): "
@@ -153,16 +165,26 @@ def cmd_view(args):
         raise ConfigError("--out", str(out), "the viewer is an HTML file: end the name in .html")
     if args.drops < 1:
         raise ConfigError("--drops", args.drops, "must be positive")
-    ds, board = _run_and_board(folder)
-    dem = ds.attrs["model"] == "dem"
-    stagger = _time_option("--stagger", args.stagger, dem, 0.05, 0.1)
-    from ..animation import tracks_of
     from ..io import write_text_atomic
     from ..viewer import viewer_page
 
-    tracks = tracks_of(ds, board, args.drops)
-    text = viewer_page(board, tracks, stagger, title=f"{ds.attrs.get('config_name', '')} ({folder.name})")
+    if (folder / "pour.zarr").exists():
+        if args.stagger is not None:
+            raise ConfigError("--stagger", args.stagger, "a pour's balls keep their own release times")
+        ds, board, tracks, release, bins = _finished_pour(folder, args.drops)
+        text = viewer_page(board, tracks, 0.0, title=f"{ds.attrs.get('config_name', '')}: pour ({folder.name})",
+                           pour=(release, *bins))
+        what = "balls"
+    else:
+        ds, board = _run_and_board(folder)
+        dem = ds.attrs["model"] == "dem"
+        stagger = _time_option("--stagger", args.stagger, dem, 0.05, 0.1)
+        from ..animation import tracks_of
+
+        tracks = tracks_of(ds, board, args.drops)
+        text = viewer_page(board, tracks, stagger, title=f"{ds.attrs.get('config_name', '')} ({folder.name})")
+        what = "drops"
     write_text_atomic(out, text)
-    print(f"{len(tracks.lengths)} drops: wrote {out} ({len(text) / 1e6:.2g} MB, self-contained; open it in a browser)",
-          file=sys.stdout)
+    print(f"{len(tracks.lengths)} {what}: wrote {out} ({len(text) / 1e6:.2g} MB, self-contained; open it in a "
+          "browser)", file=sys.stdout)
     return 0

@@ -90,13 +90,19 @@ class Pour:
         bins = np.array([spacing, dividers[0] if len(dividers) else 0.0, len(dividers), floor_y, top_y,
                          0.5 * pour.divider_thickness])
         d = board.particle_diameter
-        # margin: how near a flying sphere may come to another before it is stepped; two
-        # spheres closing at the fastest a fall from the release to the floor allows must
-        # take four steps to cross it (an active sphere looks out for flying ones every step)
+        # margin: how near a flying sphere may come to a stepped one in contact before that
+        # one lands it; two spheres closing at the fastest a fall from the release to the
+        # floor allows must take four steps to cross it (an active sphere looks out for
+        # flying ones every step)
         top = float(np.max(initial[:, 1]))
         fastest = float(np.max(np.linalg.norm(initial[:, 3:6], axis=1)) + np.sqrt(2.0 * np.linalg.norm(material[3:6])
                                                                                    * max(top - floor_y, 0.0)))
         margin, skin = max(0.02 * d, 8.0 * fastest * dem.time_step), 0.5 * d
+        # cushion: a pair's flight ends this short of contact; a sleeper woken by a touch
+        # moves off by at most half its hardest contact's acceleration (fastest · π / t_c)
+        # times a step squared, 0.08 of a step at the fastest speed, before it lands the
+        # flying ones near it
+        cushion = 0.25 * fastest * dem.time_step
         size = 2 * d + 2 * skin + margin
         x0, y0 = -size, floor_y - size
         top += size
@@ -104,9 +110,15 @@ class Pour:
         rows = int(np.ceil((top - y0) / size)) + 1
         grid = np.array([x0, y0, size, columns, rows], dtype=float)
         sleep_steps = max(1, int(round(pour.sleep_time / dem.time_step)))
+        # On the board a sphere may come to rest only for ten times the e-folding time of
+        # toppling off a pin's top, sqrt((R + r_pin) / g): long enough that none balanced
+        # there by chance stays within sleep_distance (held still, it would be a pin).
+        g_plane = float(np.linalg.norm(material[3:5]))
+        topple = np.sqrt(0.5 * (d + board.pin_diameter) / g_plane) if g_plane > 0.0 else np.inf
+        board_sleep_steps = max(sleep_steps, int(np.ceil(min(10.0 * topple, 1e3) / dem.time_step)))
         frame_steps = max(1, int(round(pour.frame_interval / dem.time_step)))
         settings = np.array([dem.time_step, exit_y, margin, skin, pour.sleep_distance, frame_steps, sleep_steps,
-                             int(round(pour.clog_time / dem.time_step)), numba.get_num_threads(), 0, 0, 0],
+                             int(round(pour.clog_time / dem.time_step)), numba.get_num_threads(), board_sleep_steps, cushion, 0],
                             dtype=float)
         ints = np.full((n, kernel.N_INTS), -1, dtype=np.int64)
         ints[:, kernel.MODE] = kernel.WAITING

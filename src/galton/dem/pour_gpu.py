@@ -69,7 +69,7 @@ def _forces(state, force, board_history, ball_history, partner, ints, heads, geo
 
 
 @cuda.jit
-def _kick_and_account(state, force, ints, exit_x, rest, counters, material, settings, step):
+def _kick_and_account(state, force, ints, exit_x, rest, counters, bins, material, settings, step):
     i = cuda.grid(1)
     n = state.shape[0]
     if i >= n:
@@ -83,8 +83,9 @@ def _kick_and_account(state, force, ints, exit_x, rest, counters, material, sett
             exit_x[i] = state[i, 0]
             cuda.atomic.add(counters, kernel.N_EXITED, 1)
             cuda.atomic.max(counters, kernel.LAST_EXIT, step)
-        kernel._settle_count(i, _host_view(state), _host_view(ints), _host_view(rest), sleep_distance)
-        if ints[i, kernel.QUIET] >= sleep_steps:
+        kernel._settle_count(i, _host_view(state), _host_view(ints), _host_view(rest), sleep_distance, bins[4])
+        if ints[i, kernel.TOUCHING] & 1 and ints[i, kernel.QUIET] >= (sleep_steps if state[i, 1] < bins[4]
+                                                                       else int(settings[9])):
             cuda.atomic.add(counters, kernel.N_ASLEEP, 1)
 
 
@@ -141,7 +142,7 @@ def advance(arrays, inputs, stop_step):
                                  d["ints"], heads, fixed["geometry"], fixed["bins"], fixed["grid"], fixed["material"],
                                  fixed["surface"], fixed["balls_surface"], dt, near, step)
         _kick_and_account[blocks, threads](d["state"], d["force"], d["ints"], d["exit_x"], d["rest"], device_counters,
-                                           fixed["material"], fixed["settings"], step)
+                                           fixed["bins"], fixed["material"], fixed["settings"], step)
         if released < n and scheduled[released] <= step:  # (until the next look at the counters says it is done)
             _release[1, 1](d["state"], d["force"], d["board_history"], d["ball_history"], d["partner"], d["ints"],
                            heads, d["active"], device_counters, fixed["geometry"], fixed["bins"], fixed["grid"],

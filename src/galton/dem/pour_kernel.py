@@ -14,27 +14,33 @@ A step moves the active spheres in three passes (half kick and drift; forces fro
 (:func:`galton.dem.kernel.board_contacts`), the bins and the other spheres; half kick), over
 every core once there are ``PARALLEL_MIN`` of them, then a serial pass decides each active
 sphere's next mode. A sphere flies only while nothing can reach it: the time to its next
-board contact is found exactly (:func:`galton.dem.events.next_contact_time`), the time to
-come within ``near = 2R + margin`` of another flying sphere exactly too (their relative
-motion under the same gravity is a straight line), and the time to touch a sleeping one
-(held still, as a spherical pin is: a root of a quartic); an active sphere within ``near``
-keeps it on the ground, and one farther off lands it once it comes that near (``margin`` is four steps of
-the fastest closing speed a fall through the board allows, so no contact begins unseen).
-The flight is cut short before the sphere has moved ``skin`` from where it took off.
-Spheres are kept in a cell list of cells ``2R + 2 skin + margin`` wide (in x and y: the
-board is one sphere deep), each at its take-off point while flying, so a sphere that could
-come within ``near`` of another is always in one of its nine cells: an active sphere wakes
-any flying one it comes that near, and a sphere that falls asleep wakes the flying ones
-near it.
+board contact is found exactly (:func:`galton.dem.events.next_contact_time`), and so is the
+time to touch a sleeping sphere (held still, as a spherical pin is: a root of a quartic).
+Two spheres touching nothing move on two parabolas under one gravity, so their relative
+motion is a straight line: the flight ends a ``cushion`` (a quarter step at the fastest
+speed) before they could touch, whether the other flies too or is stepped while touching
+nothing (it moves as it would fly; once it touches something it lands the flying spheres
+within ``near = 2R + margin`` of it at once), and a pair moving apart sets no end at all. An
+active sphere in contact within ``near`` keeps it on the ground, and one farther off lands
+it once it comes that near (``margin`` is four steps at the fastest closing speed of two
+spheres falling through the board, so no contact begins unseen). A stepped sphere touching nothing
+lands a flying one near it only if they would otherwise meet before that flight ends. The
+flight is cut short before the sphere has moved ``skin`` from where it took off. Spheres
+are kept in a cell list of cells ``2R + 2 skin + margin`` wide (in x and y: the board is one
+sphere deep), each at its take-off point while flying, so a sphere that could come within
+``near`` of another is always in one of its nine cells; a sphere that falls asleep wakes the
+flying ones near it.
 
-Sleeping is the one approximation (off with ``sleep_distance = 0``): a sphere that has stayed
-in contact within ``sleep_distance`` of one point for ``sleep_steps`` steps is held at rest,
-its contacts kept; an active sphere touching it feels its contact force, and wakes it if it
-is moving itself (it has just come into contact, or has moved ``sleep_distance`` since it
-last settled). A latching-spring contact unloads and reloads elastically below its δ_max, so
-a pile of such spheres rings for ever at micrometre amplitudes: by speed it would never be
-at rest, by distance it is. Without sleeping a pile costs a full step per sphere, as in any
-DEM code.
+Sleeping is the one approximation (off with ``sleep_distance = 0``): a sphere in contact
+that has stayed within ``sleep_distance`` of one point for ``sleep_steps`` steps is held at
+rest, its contacts kept; an active sphere touching it feels its contact force, and wakes it
+if it is moving itself (it has moved ``sleep_distance`` since it last settled). A
+latching-spring contact unloads and reloads elastically below its δ_max, so a pile of such
+spheres rings for ever at micrometre amplitudes: by speed it would never be at rest, by
+distance it is. In a bin its contacts may open and close meanwhile (they ring in and out);
+on the board it must stay in contact throughout, and for ten times the e-folding time of
+toppling off a pin's top, so that a sphere passing over a pin's top slowly is not held
+there. Without sleeping a pile costs a full step per sphere, as in any DEM code.
 
 Ball-ball contacts use the same laws as the board's surfaces (``_contact``), with the
 relative velocity of the contact points, the pair's own history on each side (the two sides
@@ -171,11 +177,25 @@ def _position_at(i, step, state, ints, gravity):
 
 
 @njit(cache=True)
-def _land(i, step, state, force, ints, calendar, heads, active, counters, gravity, grid, mass):
+def _land(i, step, state, force, ints, calendar, heads, active, counters, gravity, grid, mass, rest, sleep_distance,
+          bin_top):
     """A flying sphere's flight ends at ``step``: its state there, exactly as velocity Verlet
     under gravity alone would give it, in the cell list where it is now; it is stepped from
-    the next step on."""
+    the next step on. In a bin, a flight that kept it within ``sleep_distance`` (m) of where
+    it is settling counts as time spent there (a hop on a pile), one that took it farther
+    sets that point anew."""
     x, y, z, vx, vy, vz = _position_at(i, step, state, ints, gravity)
+    if y < bin_top:
+        t = (step - ints[i, ANCHOR]) * gravity[3]
+        g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
+        start = math.sqrt((state[i, 0] - rest[i, 0]) ** 2 + (state[i, 1] - rest[i, 1]) ** 2
+                          + (state[i, 2] - rest[i, 2]) ** 2)
+        end = math.sqrt((x - rest[i, 0]) ** 2 + (y - rest[i, 1]) ** 2 + (z - rest[i, 2]) ** 2)
+        if max(start, end) + 0.125 * g * t * t <= sleep_distance:  # the path bows out at most g t²/8
+            ints[i, QUIET] += step - ints[i, ANCHOR]  # the steps it flew, the one it lands on the last
+        else:
+            ints[i, QUIET] = 0
+            rest[i, 0], rest[i, 1], rest[i, 2] = x, y, z
     state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5] = x, y, z, vx, vy, vz
     _unschedule(i, ints, calendar)
     counters[N_FLYING] -= 1
@@ -365,11 +385,16 @@ def _wake_sleeper(k, step, state, force, board_history, ball_history, partner, i
 
 
 @njit(cache=True, inline="always")
-def _settle_count(i, state, ints, rest, sleep_distance):
-    """Count the steps sphere i has stayed in contact within ``sleep_distance`` (m) of one
-    point (QUIET; 0: it has just moved off it, or touches nothing, and that point is reset)."""
+def _settle_count(i, state, ints, rest, sleep_distance, bin_top):
+    """Count the steps sphere i has stayed within ``sleep_distance`` (m) of one point (QUIET;
+    0: it has just moved off it, and that point is reset). On the board it must stay in
+    contact all the while; in a bin (below ``bin_top``, the dividers' top y, m) contact may
+    open and close meanwhile: a sphere resting in a pile on latching springs rings in and out
+    of contact at micrometres, and none can stay that near one point unsupported for long (in
+    a sleep time of 0.02 s a free fall drops 2 mm). On the board a sphere can pass the
+    top of a pin that slowly, and held still there it would be a pin for the next one."""
     x, y, z = state[i, 0], state[i, 1], state[i, 2]
-    if ints[i, TOUCHING] & 1:
+    if ints[i, TOUCHING] & 1 or y < bin_top:
         dx, dy, dz = x - rest[i, 0], y - rest[i, 1], z - rest[i, 2]
         if dx * dx + dy * dy + dz * dz > sleep_distance * sleep_distance:
             ints[i, QUIET] = 0
@@ -441,8 +466,23 @@ def release_due(step, state, force, board_history, ball_history, partner, ints, 
         counters[NEXT_RELEASE] += 1
 
 
+@njit(cache=True, inline="always")
+def _meet_before(rx, ry, rz, ux, uy, uz, distance, time):
+    """Whether two spheres at separation r (m) moving apart or together at the uniform
+    relative velocity u (m/s) come within ``distance`` (m) of each other within ``time`` (s)."""
+    closing = rx * ux + ry * uy + rz * uz
+    if closing >= 0.0:
+        return False
+    gap2 = rx * rx + ry * ry + rz * rz - distance * distance
+    if gap2 <= 0.0:
+        return True
+    count, first, _ = _quadratic_roots(ux * ux + uy * uy + uz * uz, 2.0 * closing, gap2)
+    return count >= 1 and first < time
+
+
 @njit(cache=True)
-def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin, skin, t_end):
+def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin, cushion, skin,
+                 t_end):
     """How long sphere i (active, touching nothing) can fly, s: 0 if it must be stepped.
 
     On the board, to its next board contact or the exit line; in a bin, below the dividers'
@@ -472,9 +512,15 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
     nx_cells = int(grid[3])
     row_low, row_high, column_low, column_high = _cells_around(ints[i, CELL], grid)
     sleepers = False
-    # First what is cheap: anything within near, and the flying spheres, whose relative
-    # motion is uniform (|r + u t| = near); an active one lands this one once within near (a
-    # sphere cannot outrun margin in a step).
+    # A pair flies apart or together on two parabolas under the same gravity: their relative
+    # motion is uniform, and the flight ends where they would come within ``close``, a
+    # cushion short of touching. A flying sphere is such a partner, and so is an active one
+    # touching nothing: it moves as it would fly until it touches something, and then, in
+    # contact and within near, it lands this one at once, before its own path has bent (a
+    # sleeper woken by a touch moves off a little sooner: the cushion covers that step).
+    # An active one in contact within near keeps this one on the ground. Other active
+    # spheres land this one once they come within near (none can outrun margin in a step).
+    close = diameter + cushion
     for row in range(row_low, row_high):
         for column in range(column_low, column_high):
             j = heads[row * nx_cells + column]
@@ -488,17 +534,19 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
                         if distance2 < diameter * diameter:
                             return 0.0
                         sleepers = True
-                    elif distance2 < near * near:
+                    elif distance2 < near * near and (distance2 < diameter * diameter or ints[j, TOUCHING] & 1
+                                                      and mode == ACTIVE):
                         return 0.0
-                    elif mode == FLYING:
+                    elif mode == FLYING or distance2 < near * near:
                         ux, uy, uz = vx - ux, vy - uy, vz - uz
-                        count, first, second = _quadratic_roots(ux * ux + uy * uy + uz * uz,
-                                                                2.0 * (rx * ux + ry * uy + rz * uz),
-                                                                distance2 - near * near)
-                        if count >= 1 and first > 0.0:
-                            horizon = min(horizon, first)
-                        elif count == 2 and second > 0.0:
-                            horizon = min(horizon, second)
+                        closing = rx * ux + ry * uy + rz * uz  # < 0: they approach
+                        if closing < 0.0:  # a pair moving apart stays apart
+                            if distance2 < close * close:
+                                return 0.0
+                            count, first, _ = _quadratic_roots(ux * ux + uy * uy + uz * uz, 2.0 * closing,
+                                                               distance2 - close * close)
+                            if count >= 1:
+                                horizon = min(horizon, first)
                 j = ints[j, CELL_NEXT]
     # Sleeping spheres are held still, as pins are: the time to touch one is a root of a
     # quartic, found exactly where the gap could be closed within the horizon at all.
@@ -618,7 +666,9 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
         The ball-ball row of the surface table.
     settings : ndarray, shape (12,)
         dt (s), exit y (m), margin (m), skin (m), sleep distance (m), steps per frame, steps
-        to fall asleep, clog steps, threads for the parallel passes, then unused.
+        to fall asleep in a bin, clog steps, threads for the parallel passes, steps to fall
+        asleep on the board, the cushion short of contact where a pair's flight ends (m),
+        then unused.
 
     Returns
     -------
@@ -628,6 +678,7 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
     n = state.shape[0]
     dt, exit_y, margin, skin, sleep_distance = settings[0], settings[1], settings[2], settings[3], settings[4]
     steps_per_frame, sleep_steps, clog_steps = int(settings[5]), int(settings[6]), int(settings[7])
+    board_sleep_steps, cushion = int(settings[9]), settings[10]
     threads = int(settings[8])
     mass, inertia = material[0], material[2]
     gravity = np.array([material[3], material[4], material[5], dt])
@@ -676,7 +727,20 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                 exit_x[i] = x
                 counters[N_EXITED] += 1
                 counters[LAST_EXIT] = step
-            _settle_count(i, state, ints, rest, sleep_distance)
+            _settle_count(i, state, ints, rest, sleep_distance, bins[4])
+            touching = ints[i, TOUCHING] & 1
+            if not touching:
+                # first whether it can fly: then the flying spheres near it fly on
+                flight = _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin,
+                                      cushion, skin, t_end)
+                jump = int(flight / dt) - 1  # whole steps that surely end before anything is reached
+                if jump >= 2:
+                    _deactivate(i, ints, active, counters)
+                    ints[i, MODE] = FLYING
+                    ints[i, ANCHOR] = step
+                    _schedule(i, step + jump, ints, calendar)
+                    counters[N_FLYING] += 1
+                    continue
             moving = ints[i, QUIET] == 0
             row_low, row_high, column_low, column_high = _cells_around(ints[i, CELL], grid)
             alerted = ints[i, TOUCHING] & 2
@@ -687,20 +751,24 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                         following = ints[j, CELL_NEXT]
                         mode = ints[j, MODE]
                         if mode == FLYING or (mode == ASLEEP and moving):
-                            px, py, pz, _, _, _ = _position_at(j, step, state, ints, gravity)
+                            px, py, pz, ux, uy, uz = _position_at(j, step, state, ints, gravity)
                             dx, dy, dz = x - px, y - py, state[i, 2] - pz
                             distance2 = dx * dx + dy * dy + dz * dz
-                            if mode == FLYING and distance2 < near * near:
+                            # touching nothing, this one moves on a parabola for now: a flight
+                            # near it ends in time unless they would meet before its end
+                            if mode == FLYING and distance2 < near * near and (
+                                    touching or _meet_before(dx, dy, dz, state[i, 3] - ux, state[i, 4] - uy,
+                                                             state[i, 5] - uz, 2.0 * radius + cushion,
+                                                             (ints[j, WAKE] - step + 1) * dt)):
                                 _land(j, step, state, force, ints, calendar, heads, active, counters, gravity, grid,
-                                      mass)
+                                      mass, rest, sleep_distance, bins[4])
                             elif mode == ASLEEP and distance2 < 4.0 * radius * radius:
                                 _wake_sleeper(j, step, state, force, board_history, ball_history, partner, ints,
                                               heads, active, counters, geometry, bins, grid, material, surface,
                                               balls_surface, dt, near)
                         j = following
-            if ints[i, TOUCHING] & 1:
-                if sleep_distance <= 0.0 or ints[i, QUIET] < sleep_steps:
-                    continue
+            if touching and sleep_distance > 0.0 and ints[i, QUIET] >= (sleep_steps if y < bins[4]
+                                                                        else board_sleep_steps):
                 for k in range(3, 9):
                     state[i, k] = 0.0
                 _deactivate(i, ints, active, counters)
@@ -714,24 +782,15 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                             following = ints[j, CELL_NEXT]
                             if ints[j, MODE] == FLYING:
                                 _land(j, step, state, force, ints, calendar, heads, active, counters, gravity, grid,
-                                      mass)
+                                      mass, rest, sleep_distance, bins[4])
                             j = following
-                continue
-            flight = _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin,
-                                  skin, t_end)
-            jump = int(flight / dt) - 1  # whole steps that surely end before anything is reached
-            if jump >= 2:
-                _deactivate(i, ints, active, counters)
-                ints[i, MODE] = FLYING
-                ints[i, ANCHOR] = step
-                _schedule(i, step + jump, ints, calendar)
-                counters[N_FLYING] += 1
         # Flights that end now.
         j = calendar[step % RING]
         while j >= 0:
             following = ints[j, CAL_NEXT]
             if ints[j, WAKE] == step:
-                _land(j, step, state, force, ints, calendar, heads, active, counters, gravity, grid, mass)
+                _land(j, step, state, force, ints, calendar, heads, active, counters, gravity, grid, mass, rest,
+                      sleep_distance, bins[4])
             j = following
         release_due(step, state, force, board_history, ball_history, partner, ints, heads, active, counters, geometry,
                     bins, grid, material, surface, balls_surface, dt, near)
