@@ -467,17 +467,18 @@ def release_due(step, state, force, board_history, ball_history, partner, ints, 
 
 
 @njit(cache=True, inline="always")
-def _meet_before(rx, ry, rz, ux, uy, uz, distance, time):
-    """Whether two spheres at separation r (m) moving apart or together at the uniform
-    relative velocity u (m/s) come within ``distance`` (m) of each other within ``time`` (s)."""
+def _time_to_meet(rx, ry, rz, ux, uy, uz, distance):
+    """When (s) two spheres at separation r (m), at the uniform relative velocity u (m/s),
+    first come within ``distance`` (m) of each other: 0 if they are within it and closing,
+    inf if they never do (a pair moving apart stays apart)."""
     closing = rx * ux + ry * uy + rz * uz
     if closing >= 0.0:
-        return False
+        return math.inf
     gap2 = rx * rx + ry * ry + rz * rz - distance * distance
     if gap2 <= 0.0:
-        return True
+        return 0.0
     count, first, _ = _quadratic_roots(ux * ux + uy * uy + uz * uz, 2.0 * closing, gap2)
-    return count >= 1 and first < time
+    return first if count >= 1 else math.inf
 
 
 @njit(cache=True)
@@ -538,15 +539,10 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
                                                       and mode == ACTIVE):
                         return 0.0
                     elif mode == FLYING or distance2 < near * near:
-                        ux, uy, uz = vx - ux, vy - uy, vz - uz
-                        closing = rx * ux + ry * uy + rz * uz  # < 0: they approach
-                        if closing < 0.0:  # a pair moving apart stays apart
-                            if distance2 < close * close:
-                                return 0.0
-                            count, first, _ = _quadratic_roots(ux * ux + uy * uy + uz * uz, 2.0 * closing,
-                                                               distance2 - close * close)
-                            if count >= 1:
-                                horizon = min(horizon, first)
+                        meet = _time_to_meet(rx, ry, rz, vx - ux, vy - uy, vz - uz, close)
+                        if meet == 0.0:
+                            return 0.0
+                        horizon = min(horizon, meet)
                 j = ints[j, CELL_NEXT]
     # Sleeping spheres are held still, as pins are: the time to touch one is a root of a
     # quartic, found exactly where the gap could be closed within the horizon at all.
@@ -757,9 +753,9 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                             # touching nothing, this one moves on a parabola for now: a flight
                             # near it ends in time unless they would meet before its end
                             if mode == FLYING and distance2 < near * near and (
-                                    touching or _meet_before(dx, dy, dz, state[i, 3] - ux, state[i, 4] - uy,
-                                                             state[i, 5] - uz, 2.0 * radius + cushion,
-                                                             (ints[j, WAKE] - step + 1) * dt)):
+                                    touching or _time_to_meet(dx, dy, dz, state[i, 3] - ux, state[i, 4] - uy,
+                                                              state[i, 5] - uz, 2.0 * radius + cushion)
+                                    < (ints[j, WAKE] - step + 1) * dt):
                                 _land(j, step, state, force, ints, calendar, heads, active, counters, gravity, grid,
                                       mass, rest, sleep_distance, bins[4])
                             elif mode == ASLEEP and distance2 < 4.0 * radius * radius:

@@ -52,9 +52,11 @@ class PourParams:
     clog_time : float
         The board is clogged when no ball has left it for this long while balls remain (s).
     sleep_distance, sleep_time : float
-        A ball that has stayed in contact within ``sleep_distance`` (m) of one point for
-        ``sleep_time`` (s) is held at rest until a moving ball touches it;
-        ``sleep_distance = 0``: never (see :mod:`galton.dem.pour_kernel`).
+        A ball in a bin that has stayed within ``sleep_distance`` (m) of one point for
+        ``sleep_time`` (s), and is in contact, is held at rest until a moving ball touches
+        it; on the board it must stay in contact throughout, and for at least ten times
+        the e-folding time of toppling off a pin's top; ``sleep_distance = 0``: never (see
+        :mod:`galton.dem.pour_kernel`).
     ball_surface : tuple
         The ball-ball row of the kernel's surface table.
     """
