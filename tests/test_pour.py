@@ -48,7 +48,7 @@ def test_head_on_collision_restitution_and_momentum():
     initial[0, 0], initial[1, 0] = centre - 3 * radius, centre + 3 * radius
     initial[0, 3], initial[1, 3] = speed, -speed
     pour = Pour.start(config, initial=initial, release_steps=np.zeros(2, dtype=np.int64), gravity=[0.0, 0.0, 0.0])
-    pour_to_end(pour, 0.03)
+    pour_to_end(pour, 0.06)
     velocity = pour.velocities()
     assert velocity[0, 0] < 0 < velocity[1, 0], "the balls must have bounced apart"
     assert (velocity[1, 0] - velocity[0, 0]) / (2 * speed) == pytest.approx(0.8, abs=2e-3)
@@ -93,6 +93,41 @@ def test_pair_flights_follow_the_steps():
     assert flown_steps < 0.05 * stepped_steps, "the balls must fly between their collisions"
     np.testing.assert_allclose(flown, stepped, rtol=0, atol=2e-8)  # a step late: ~1e-6 m
     np.testing.assert_allclose(flown_velocity, stepped_velocity, rtol=0, atol=1e-6)
+
+
+def _thrown_between_the_dividers(skin_factor):
+    """Five balls thrown about between the dividers' rounded tops, under the last row
+    (elastic, frictionless, sleeping off), for 0.06 s; ``skin_factor`` as for
+    :func:`_thrown_together`. Returns (positions, ball-steps)."""
+    from galton.dem.pour_params import bins_geometry
+
+    smooth = {"restitution": 1.0, "friction": 0.0, "tangential_restitution": -1.0}
+    config = load_config("njit-90", {**SMALL, "pour.sleep_distance": "0 m", "pour.bin_height": "3 cm",
+                                     **{f"{surface}.{key}": value for surface in ("pins", "walls", "balls")
+                                        for key, value in smooth.items()}})
+    dividers, _, top_y = bins_geometry(config.board, config.pour)
+    d, spacing = config.board.particle_diameter, config.pour.bin_width
+    initial = np.zeros((5, 9))
+    initial[:, 0] = 0.5 * (dividers[:5] + dividers[1:6]) + np.array([-0.2, 0.1, 0.15, -0.1, 0.0]) * spacing
+    initial[:, 1] = top_y + np.array([0.5, 0.3, 0.6, 0.4, 0.5]) * d
+    initial[:, 2] = 0.5 * config.board.plate_gap
+    initial[:, 3] = [0.3, -0.2, 0.25, -0.3, 0.1]
+    initial[:, 4] = [0.1, 0.2, 0.0, 0.15, 0.3]
+    pour = Pour.start(config, initial=initial, release_steps=np.zeros(5, dtype=np.int64))
+    pour.inputs["settings"][3] *= skin_factor
+    pour_to_end(pour, 0.06)
+    return pour.positions(), int(pour.arrays["counters"][kernel.BALL_STEPS])
+
+
+def test_flights_around_the_dividers_tops_follow_the_steps():
+    """Around the dividers' rounded tops a ball flies until it crosses a divider's line (the
+    top and the flanks lie on or within it): balls bouncing off the tops, the last row's pins
+    and each other end where they end stepped at every step, to rounding (a line 20 µm too
+    near: 2 mm off), in a tenth of the steps."""
+    flown, flown_steps = _thrown_between_the_dividers(1.0)
+    stepped, stepped_steps = _thrown_between_the_dividers(0.0)
+    assert flown_steps < 0.2 * stepped_steps
+    np.testing.assert_allclose(flown, stepped, rtol=0, atol=1e-9)
 
 
 def test_a_ball_balanced_on_a_pin_is_not_held_there():

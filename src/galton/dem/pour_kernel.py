@@ -486,18 +486,32 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
                  t_end):
     """How long sphere i (active, touching nothing) can fly, s: 0 if it must be stepped.
 
-    On the board, to its next board contact or the exit line; in a bin, below the dividers'
-    tops, to the bin's dividers (or walls) or its floor; between the two it is stepped."""
+    On the board, to its next board contact or the exit line; around the dividers' tops, to
+    a top or a flank; in a bin, below the tops, to the bin's dividers (or walls) or its floor."""
     x, y, z, vx, vy, vz = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
     radius = geometry[7]
     spacing, first, count, floor_y, top_y, half_thickness = bins[0], bins[1], int(bins[2]), bins[3], bins[4], bins[5]
-    # The dividers' rounded tops reach up past the exit line: flights above them end where
-    # a cap could first be touched, and between that and the bins' inside a sphere is stepped.
+    # The dividers' rounded tops reach up past the exit line: flights from above end at the
+    # band around them, where a top could first be touched.
     caps = top_y + radius + half_thickness + margin
-    if y < caps and y > top_y - radius - half_thickness:
-        return 0.0
+    band_low = top_y - radius - half_thickness
     if y >= caps:
         exit_y = max(exit_y, caps)
+    elif y > band_low:
+        # Around the dividers' tops: a flight ends where the centre crosses a divider's
+        # line x_k ± (R + half thickness): its rounded top lies between the two lines and
+        # its flanks are on them, so neither can be touched first (a sphere between the
+        # lines is stepped). It ends too at the exit line while above it, and where the
+        # bins' inside begins.
+        reach = radius + half_thickness
+        if count > 0:
+            nearest = int(math.floor((x - first) / spacing))
+            for k in range(max(nearest, 0), min(nearest + 2, count)):
+                dx = x - (first + k * spacing)
+                t_end = min(t_end, first_crossing(dx - reach, vx, gravity[0]) if dx > 0.0 else
+                            first_crossing(-dx - reach, -vx, -gravity[0]))
+        if y <= exit_y:
+            exit_y = band_low
     else:
         k = int(math.floor((x - first) / spacing)) if count > 0 else -1  # between dividers k and k + 1
         left = first + k * spacing + half_thickness if k >= 0 else 0.0
