@@ -57,14 +57,33 @@ def test_head_on_collision_restitution_and_momentum():
     assert pour.arrays["ints"][:, kernel.BALLS].tolist() == [1, 1]
 
 
-def _thrown_together(skin_factor):
-    """Eight balls thrown at each other in the open space over the first row (frictionless,
-    elastic, under gravity), for 60 ms; ``skin_factor`` scales how far a flight may go
-    (0: every ball stepped at every step). Returns (positions, velocities, ball-steps,
-    ball-ball contacts)."""
-    smooth = {"restitution": 1.0, "friction": 0.0, "tangential_restitution": -1.0}
+#: Elastic, frictionless, smooth: no energy lost in a contact.
+SMOOTH = {"restitution": 1.0, "friction": 0.0, "tangential_restitution": -1.0}
+
+
+def _flown_and_stepped(config, initial, seconds):
+    """The pour of balls ``initial``, all released at once, advanced ``seconds`` (s) twice:
+    flying as usual, and with every ball stepped at every step (no skin to fly): the two Pours."""
+    pours = []
+    for skin_factor in (1.0, 0.0):
+        pour = Pour.start(config, initial=initial, release_steps=np.zeros(len(initial), dtype=np.int64))
+        pour.inputs["settings"][3] *= skin_factor
+        pour_to_end(pour, seconds)
+        pours.append(pour)
+    return pours
+
+
+def _ball_steps(pour):
+    return int(pour.arrays["counters"][kernel.BALL_STEPS])
+
+
+def test_pair_flights_follow_the_steps():
+    """Balls flying near each other (two parabolas under one gravity: uniform relative
+    motion) land before they touch: eight thrown at each other over the first row make the
+    same collisions as when every ball is stepped at every step, to rounding, in a twentieth
+    of the steps (a pair moving apart needs none)."""
     config = load_config("njit-90", {**SMALL, "pour.sleep_distance": "0 m",
-                                     **{f"balls.{key}": value for key, value in smooth.items()}})
+                                     **{f"balls.{key}": value for key, value in SMOOTH.items()}})
     d, centre = config.board.particle_diameter, config.board.centre_x
     rng = np.random.default_rng(4)
     initial = np.zeros((8, 9))
@@ -75,36 +94,24 @@ def _thrown_together(skin_factor):
     speed = rng.uniform(0.05, 0.3, 8)  # towards the middle, a little off: pairs meet and part
     initial[:, 3] = -speed * np.cos(angle + rng.uniform(-0.3, 0.3, 8))
     initial[:, 4] = -speed * np.sin(angle + rng.uniform(-0.3, 0.3, 8))
-    pour = Pour.start(config, initial=initial, release_steps=np.zeros(8, dtype=np.int64))
-    pour.inputs["settings"][3] *= skin_factor
-    pour_to_end(pour, 0.06)
-    ints = pour.arrays["ints"]
-    return pour.positions(), pour.velocities(), int(pour.arrays["counters"][kernel.BALL_STEPS]), \
-        int(ints[:, kernel.BALLS].sum())
+    flown, stepped = _flown_and_stepped(config, initial, 0.06)
+    contacts = [int(pour.arrays["ints"][:, kernel.BALLS].sum()) for pour in (flown, stepped)]
+    assert contacts[0] == contacts[1] >= 6, "the test must include ball-ball collisions"
+    assert _ball_steps(flown) < 0.05 * _ball_steps(stepped), "the balls must fly between their collisions"
+    np.testing.assert_allclose(flown.positions(), stepped.positions(), rtol=0, atol=2e-8)  # a step late: ~1e-6 m
+    np.testing.assert_allclose(flown.velocities(), stepped.velocities(), rtol=0, atol=1e-6)
 
 
-def test_pair_flights_follow_the_steps():
-    """Balls flying near each other (two parabolas under one gravity: uniform relative
-    motion) land before they touch: the same collisions as when every ball is stepped at
-    every step, to rounding, in a twentieth of the steps (a pair moving apart needs none)."""
-    flown, flown_velocity, flown_steps, contacts = _thrown_together(1.0)
-    stepped, stepped_velocity, stepped_steps, stepped_contacts = _thrown_together(0.0)
-    assert contacts == stepped_contacts >= 6, "the test must include ball-ball collisions"
-    assert flown_steps < 0.05 * stepped_steps, "the balls must fly between their collisions"
-    np.testing.assert_allclose(flown, stepped, rtol=0, atol=2e-8)  # a step late: ~1e-6 m
-    np.testing.assert_allclose(flown_velocity, stepped_velocity, rtol=0, atol=1e-6)
-
-
-def _thrown_between_the_dividers(skin_factor):
-    """Five balls thrown about between the dividers' rounded tops, under the last row
-    (elastic, frictionless, sleeping off), for 0.06 s; ``skin_factor`` as for
-    :func:`_thrown_together`. Returns (positions, ball-steps)."""
+def test_flights_around_the_dividers_tops_follow_the_steps():
+    """Around the dividers' rounded tops a ball flies until it crosses a divider's line (the
+    top and the flanks lie on or within it): five balls thrown about between the tops, under
+    the last row, bouncing off the tops, the pins and each other, end where they end stepped
+    at every step, to rounding (a line 20 µm too near: 2 mm off), in a tenth of the steps."""
     from galton.dem.pour_params import bins_geometry
 
-    smooth = {"restitution": 1.0, "friction": 0.0, "tangential_restitution": -1.0}
     config = load_config("njit-90", {**SMALL, "pour.sleep_distance": "0 m", "pour.bin_height": "3 cm",
                                      **{f"{surface}.{key}": value for surface in ("pins", "walls", "balls")
-                                        for key, value in smooth.items()}})
+                                        for key, value in SMOOTH.items()}})
     dividers, _, top_y = bins_geometry(config.board, config.pour)
     d, spacing = config.board.particle_diameter, config.pour.bin_width
     initial = np.zeros((5, 9))
@@ -113,21 +120,9 @@ def _thrown_between_the_dividers(skin_factor):
     initial[:, 2] = 0.5 * config.board.plate_gap
     initial[:, 3] = [0.3, -0.2, 0.25, -0.3, 0.1]
     initial[:, 4] = [0.1, 0.2, 0.0, 0.15, 0.3]
-    pour = Pour.start(config, initial=initial, release_steps=np.zeros(5, dtype=np.int64))
-    pour.inputs["settings"][3] *= skin_factor
-    pour_to_end(pour, 0.06)
-    return pour.positions(), int(pour.arrays["counters"][kernel.BALL_STEPS])
-
-
-def test_flights_around_the_dividers_tops_follow_the_steps():
-    """Around the dividers' rounded tops a ball flies until it crosses a divider's line (the
-    top and the flanks lie on or within it): balls bouncing off the tops, the last row's pins
-    and each other end where they end stepped at every step, to rounding (a line 20 µm too
-    near: 2 mm off), in a tenth of the steps."""
-    flown, flown_steps = _thrown_between_the_dividers(1.0)
-    stepped, stepped_steps = _thrown_between_the_dividers(0.0)
-    assert flown_steps < 0.2 * stepped_steps
-    np.testing.assert_allclose(flown, stepped, rtol=0, atol=1e-9)
+    flown, stepped = _flown_and_stepped(config, initial, 0.06)
+    assert _ball_steps(flown) < 0.2 * _ball_steps(stepped)
+    np.testing.assert_allclose(flown.positions(), stepped.positions(), rtol=0, atol=1e-9)
 
 
 def test_a_ball_balanced_on_a_pin_is_not_held_there():
@@ -175,11 +170,10 @@ def _elastic_pour_drift(steps_per_collision):
     """Largest spread of the energy of twelve elastic (e = 1), frictionless, smooth balls
     poured through a small board into its bins, over the moments no contact is open, in units
     of the 12 m g H they fall (H: the board and the bins); and the ball-ball contacts made."""
-    smooth = {"restitution": 1.0, "friction": 0.0, "tangential_restitution": -1.0}
     overrides = {**SMALL, "pour.balls": 12, "pour.feed_rate": "40 / s", "pour.sleep_distance": "0 m",
                  "dem.steps_per_collision": steps_per_collision,
                  **{f"{surface}.{key}": value for surface in ("pins", "back_plate", "cover_plate", "walls", "balls")
-                    for key, value in smooth.items()}}
+                    for key, value in SMOOTH.items()}}
     config = load_config("njit-90", overrides)
     pour = Pour.start(config)
     mass, inertia = config.dem.mass, 0.4 * config.dem.mass * (0.5 * config.board.particle_diameter) ** 2

@@ -118,8 +118,8 @@ class Pour:
         board_sleep_steps = max(sleep_steps, int(np.ceil(min(10.0 * topple, 1e3) / dem.time_step)))
         frame_steps = max(1, int(round(pour.frame_interval / dem.time_step)))
         settings = np.array([dem.time_step, exit_y, margin, skin, pour.sleep_distance, frame_steps, sleep_steps,
-                             int(round(pour.clog_time / dem.time_step)), numba.get_num_threads(), board_sleep_steps, cushion, 0],
-                            dtype=float)
+                             int(round(pour.clog_time / dem.time_step)), numba.get_num_threads(), board_sleep_steps,
+                             cushion, 0], dtype=float)
         ints = np.full((n, kernel.N_INTS), -1, dtype=np.int64)
         ints[:, kernel.MODE] = kernel.WAITING
         ints[:, kernel.RELEASED] = release_steps

@@ -84,8 +84,7 @@ def _kick_and_account(state, force, ints, exit_x, rest, counters, bins, material
             cuda.atomic.add(counters, kernel.N_EXITED, 1)
             cuda.atomic.max(counters, kernel.LAST_EXIT, step)
         kernel._settle_count(i, _host_view(state), _host_view(ints), _host_view(rest), sleep_distance, bins[4])
-        if ints[i, kernel.TOUCHING] & 1 and ints[i, kernel.QUIET] >= (sleep_steps if state[i, 1] < bins[4]
-                                                                       else int(settings[9])):
+        if kernel._rested(i, _host_view(state), _host_view(ints), bins[4], sleep_steps, int(settings[9])):
             cuda.atomic.add(counters, kernel.N_ASLEEP, 1)
 
 

@@ -407,6 +407,15 @@ def _settle_count(i, state, ints, rest, sleep_distance, bin_top):
 
 
 @njit(cache=True, inline="always")
+def _rested(i, state, ints, bin_top, sleep_steps, board_sleep_steps):
+    """Whether sphere i, in contact, has stayed put long enough (:func:`_settle_count`) to be
+    held still: ``sleep_steps`` in a bin (below ``bin_top``, m), ``board_sleep_steps`` on
+    the board."""
+    return (ints[i, TOUCHING] & 1) != 0 and ints[i, QUIET] >= (sleep_steps if state[i, 1] < bin_top
+                                                               else board_sleep_steps)
+
+
+@njit(cache=True, inline="always")
 def _place_is_clear(i, step, state, ints, heads, grid, gravity, near):
     """Whether no sphere in the cell list is within ``near`` (m) of sphere i's release point."""
     x, y, z = state[i, 0], state[i, 1], state[i, 2]
@@ -777,8 +786,7 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
                                               heads, active, counters, geometry, bins, grid, material, surface,
                                               balls_surface, dt, near)
                         j = following
-            if touching and sleep_distance > 0.0 and ints[i, QUIET] >= (sleep_steps if y < bins[4]
-                                                                        else board_sleep_steps):
+            if sleep_distance > 0.0 and _rested(i, state, ints, bins[4], sleep_steps, board_sleep_steps):
                 for k in range(3, 9):
                     state[i, k] = 0.0
                 _deactivate(i, ints, active, counters)
