@@ -67,6 +67,27 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     assert err.strip().splitlines()[-1].startswith("galton: interrupted"), err
 
 
+def test_ctrl_c_during_the_last_batch_stops_the_command_with_the_run_whole(tmp_path):
+    # Asked to stop while the only batch runs, the command stops (it used to swallow the
+    # interrupt and go on to the analysis, exit 0) with every drop saved, to analyse later.
+    out = tmp_path / "run"
+    process = start("run", "--preset", "njit-70", "--drops", "600", "--batch-size", "600", "--out", str(out))
+    lines = []
+    while not (lines and lines[-1].startswith("DEM: 600 drops")):
+        lines.append(process.stderr.readline())
+        assert lines[-1], "".join(lines)
+    time.sleep(1.0)  # the store made, the kernel (3 s here) running
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=600)
+    assert process.returncode == 130 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].startswith("galton: interrupted: all 600 drops saved"), err
+    assert not (out / "summary.json").exists()
+    assert int(load_ensemble(out / "ensemble.zarr").completed.sum()) == 600
+    done = subprocess.run([sys.executable, "-m", "galton", "analyze", str(out)], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0 and (out / "summary.json").exists(), done.stderr
+
+
 def test_replay_is_bit_identical_and_says_what_differs(tmp_path):
     import zarr
 

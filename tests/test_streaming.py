@@ -103,6 +103,27 @@ def test_help_loads_no_numerical_library():
     assert done.stdout.strip() == "[]"
 
 
+
+def test_the_run_starts_without_waiting_for_the_analyses_libraries(tmp_path):
+    # The analyses' and figures' libraries (SciPy's statistics, matplotlib) load in a thread
+    # while the kernel runs: a main thread that imported them (or waited for that thread's
+    # import) before the simulation would add their 1.5 s to the command. Reading the
+    # finished store back must not import dask.distributed either (0.24 s, no cluster).
+    code = f"""
+import sys
+import galton.dem.runner as runner
+from galton.cli import main
+seen = {{}}
+def run_dem(*args, **kwargs):
+    seen.update((name, name in sys.modules) for name in ("galton.report", "scipy.stats", "matplotlib"))
+    return original(*args, **kwargs)
+original, runner.run_dem = runner.run_dem, run_dem
+status = main(["run", "--drops", "2", "--no-progress", "--out", {str(tmp_path / "run")!r}])
+print(status, sorted(name for name, loaded in seen.items() if loaded), "distributed" in sys.modules)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert done.stdout.split("\n")[-2] == "0 [] False", done.stderr
+
 def test_convergence_subsets_take_rows_of_one_reading(board, tmp_path):
     from galton.studies.convergence import convergence, ergodicity_of_run, history_lags
 

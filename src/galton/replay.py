@@ -76,10 +76,11 @@ def compare_ensembles(first, second):
         differ) and ``largest`` (largest absolute difference, NaN where not comparable).
     """
     import dask
+    import dask.local
 
     # Read block by block in this thread: once in about five runs of the fault test, dask's
     # thread pool and Zarr's event loop waited on each other here for good.
-    with dask.config.set(scheduler="synchronous"):
+    with dask.config.set(scheduler=dask.local.get_sync):  # by function: a name imports dask.distributed
         return _differences(first, second)
 
 

@@ -49,7 +49,7 @@ def _autocorrelation_sums(values, max_lag, workers=None):
     return fft.irfft(spectrum, n=size, axis=1, workers=workers, overwrite_x=True)[:, :max_lag]
 
 
-def per_series(values, lengths, kind, max_lag=None, chunk=16, workers=None):
+def per_series(values, lengths, kind, max_lag=None, chunk=16, workers=None, out=None):
     """Per-series time-origin average of a lagged quantity, computed in O(N log N).
 
     Parameters
@@ -65,17 +65,20 @@ def per_series(values, lengths, kind, max_lag=None, chunk=16, workers=None):
         Series transformed at once, of like lengths.
     workers : int, optional
         Threads of the transforms (-1: every core); the result does not depend on it.
+    out : ndarray, shape (n_series, ≥ max_lag), optional
+        Where to write the result (rows of a larger array), NaN already: only each series'
+        own lags are written.
 
     Returns
     -------
     ndarray, shape (n_series, max_lag)
-        NaN where τ ≥ the series' length.
+        NaN where τ ≥ the series' length (``out`` itself, when given).
     """
     if kind not in ("msd", "acf"):
         raise ValueError(f"kind must be 'msd' or 'acf', not {kind!r}")
     n_series, n_samples = values.shape
     max_lag = n_samples if max_lag is None else min(int(max_lag), n_samples)
-    out = np.full((n_series, max_lag), np.nan)
+    out = np.full((n_series, max_lag), np.nan) if out is None else out
     lengths = np.asarray(lengths, dtype=np.int64)
     # Series of like length are transformed together, each block at its own longest length:
     # a third less work than padding every series to the longest (DEM drops differ 2x).
@@ -123,7 +126,7 @@ def ensemble_mean(per_series_values):
         Standard error of that mean across series (NaN where fewer than 2 series).
     count : ndarray of int, shape (max_lag,)
     """
-    values = np.ascontiguousarray(per_series_values, dtype=float)
+    values = np.asarray(per_series_values, dtype=float)  # a view of rows, as it is: no copy
     mean, stderr, count = np.empty(values.shape[1]), np.empty(values.shape[1]), np.zeros(values.shape[1], np.int64)
     _column_statistics(values, mean, stderr, count)
     return mean, stderr, count

@@ -90,8 +90,10 @@ class HistoryLags:
             raise ValueError("a subset holds drops that did not exit or were not added")
         part = HistoryLags()
         width = int(lengths[rows].max(initial=1))
-        part._batches[0] = (np.arange(len(rows)), lengths[rows], None, None)
-        part._spans[0] = len(rows)
+        if len(rows) and np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows))):
+            rows = slice(int(rows[0]), int(rows[0]) + len(rows))  # a block of rows (the first n drops): a view, no copy
+        part._batches[0] = (np.arange(len(lengths[rows])), lengths[rows], None, None)
+        part._spans[0] = len(lengths[rows])
         part._done[0] = (msd[rows, :width], vacf[rows, :width])
         return part
 
@@ -99,26 +101,8 @@ class HistoryLags:
         """Begin computing the batches' lag functions in a thread (the transforms release the
         GIL), so that the command's other work, its tables, runs beside them; :meth:`gathered`
         then waits for them."""
-        self._worker = threading.Thread(target=self._compute_all, name="lag sums", daemon=True)
+        self._worker = threading.Thread(target=self._gather, name="lag sums", daemon=True)
         self._worker.start()
-
-    def _compute_all(self):
-        with self._lock:
-            keys = sorted(self._batches)
-        for key in keys:
-            self._lags_of(key)
-
-    def _lags_of(self, key):
-        """(msd, vacf) of one batch, computed once (the thread of :meth:`start` or the caller)."""
-        with self._lock:
-            if key in self._done:
-                return self._done[key]
-            _, lengths, x, vx = self._batches[key]
-        recorded = np.arange(x.shape[1]) < lengths[:, None]
-        result = tuple(per_series(np.where(recorded, values.astype(np.float64), 0.0), lengths, kind, workers=-1)
-                       for values, kind in ((x, "msd"), (vx, "acf")))  # zeros past each end
-        with self._lock:
-            return self._done.setdefault(key, result)
 
     def positions(self):
         """x (m, float32) of every exited drop added, in drop order, NaN past each drop's end:
@@ -132,18 +116,41 @@ class HistoryLags:
         arrays are NaN-padded to the longest."""
         if self._worker is not None:
             self._worker.join()
+        return self._gather()
+
+    def _gather(self):
+        """:meth:`gathered`, computed once: each batch's lag functions are written straight into
+        its rows of the two whole arrays (no per-batch arrays to copy: 0.6 s of 1500 drops')."""
         with self._lock:
             if self._gathered is not None:
                 return self._gathered
             keys = sorted(self._batches)
-        entries = [(self._batches[key], self._lags_of(key)) for key in keys]
-        ids = np.concatenate([kept[0] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
-        lengths = np.concatenate([kept[1] for kept, _ in entries]) if entries else np.zeros(0, np.int64)
-        msd = _stacked([lags[0] for _, lags in entries])
-        vacf = _stacked([lags[1] for _, lags in entries])
+            kept = [self._batches[key] for key in keys]
+            done = {key: self._done[key] for key in keys if key in self._done}
+        ids = np.concatenate([batch[0] for batch in kept]) if kept else np.zeros(0, np.int64)
+        lengths = np.concatenate([batch[1] for batch in kept]) if kept else np.zeros(0, np.int64)
+        widths = [done[key][0].shape[1] if key in done else batch[2].shape[1] for key, batch in zip(keys, kept)]
+        if len(keys) == 1 and keys[0] in done:  # a subset's one batch: no copy
+            msd, vacf = done[keys[0]]
+        else:
+            msd, vacf = (np.full((len(ids), max(widths, default=0)), np.nan) for _ in range(2))
+            row = 0
+            for key, (_, batch_lengths, x, vx), width in zip(keys, kept, widths):
+                rows = slice(row, row + len(batch_lengths))
+                row = rows.stop
+                if key in done:
+                    msd[rows, :width], vacf[rows, :width] = done[key]
+                    continue
+                recorded = np.arange(width) < batch_lengths[:, None]
+                for values, kind, out in ((x, "msd", msd), (vx, "acf", vacf)):  # zeros past each end
+                    per_series(np.where(recorded, values.astype(np.float64), 0.0), batch_lengths, kind, workers=-1,
+                               out=out[rows])
+                done[key] = (msd[rows, :width], vacf[rows, :width])
         with self._lock:
-            self._gathered = (ids, lengths, msd, vacf)
-        return self._gathered
+            if len(self._batches) == len(keys):  # none added meanwhile
+                self._done.update(done)
+                self._gathered = (ids, lengths, msd, vacf)
+        return ids, lengths, msd, vacf
 
 
 def _stacked(arrays, dtype=np.float64):

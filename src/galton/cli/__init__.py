@@ -25,10 +25,13 @@ def build_parser():
 def _read_stores_in_this_thread():
     """Lazy arrays are computed in the calling thread (Zarr still decodes chunks
     concurrently): `galton analyze` of 1500 DEM histories took 49 s so against 65 s with
-    dask's thread pool here, and that pool once deadlocked with Zarr's event loop."""
+    dask's thread pool here, and that pool once deadlocked with Zarr's event loop. Named by
+    its function, not as "synchronous": for a name, dask first imports dask.distributed to
+    look for a client (0.24 s)."""
     import dask
+    import dask.local
 
-    dask.config.set(scheduler="synchronous")
+    dask.config.set(scheduler=dask.local.get_sync)
 
 
 def main(argv=None):

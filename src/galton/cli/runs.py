@@ -133,7 +133,7 @@ def cmd_map(args):
 
 
 def _map_run(config, analysis, out, keep, tables="auto", device="cpu", client=None):
-    from .. import io, report
+    from .. import io
     from ..io import settings_to_toml
     from ..map.model import MapParams
     from ..map.runner import run_map
@@ -142,6 +142,8 @@ def _map_run(config, analysis, out, keep, tables="auto", device="cpu", client=No
     started = time.perf_counter()
     ds = run_map(board, release, params, trajectories=keep, device=device, client=client)
     wall = time.perf_counter() - started
+    from .. import report  # after the run: its import (in a thread since the start) would hold it up
+
     ds.attrs.update({"config_toml": settings_to_toml(config.settings), "galton_version": __version__,
                      "software_versions": io.software_versions(), "config_name": config.name, "wall_time_s": wall,
                      "seed": params.seed})
@@ -177,7 +179,6 @@ def cmd_run(args):
     check_device_here(args, config.dem.device, "dem.device")
     with cluster(args) as client, locked_folder(args.out or f"out/dem-{config.name}", "dem") as out:
         _warn_of_wall_pockets(config.board)  # once the request is accepted: a refusal stays one line
-        _import_in_background("galton.report")
         return _dem_run(config, args, analysis, out, client)
 
 
@@ -248,7 +249,6 @@ def _replay(args):
 
 
 def _dem_run(config, args, analysis, out, client=None):
-    from .. import report
     from ..analysis.streaming import HistoryLags
     from ..dem.runner import RunInterrupted, run_dem
 
@@ -264,13 +264,24 @@ def _dem_run(config, args, analysis, out, client=None):
     print(f"DEM: {config.dem_drops} drops on {config.name}, dt = {config.dem.time_step:.3g} s "
           f"(t_c / {config.dem.collision_time / config.dem.time_step:.1f}); writing {out}", file=sys.stderr)
     lags = HistoryLags()  # the analyses' lag sums, from each batch while it is in memory
+    importing = []
+
+    def on_batch(batch):
+        # The analyses' and figures' libraries load while the kernel, which releases the GIL,
+        # runs: begun sooner, the import only slows the making of the store and the kernel's start.
+        if not importing:
+            importing.append(_import_in_background("galton.report"))
+        lags.add_batch(batch)
+
     try:
         ds = run_dem(config, store=store, resume=args.resume, batch_size=args.batch_size,
-                     progress=not args.no_progress, client=client, on_batch=lags.add_batch)
+                     progress=not args.no_progress, client=client, on_batch=on_batch)
     except RunInterrupted as stop:
         sys.stderr.write(f"galton: {stop}\n")
         return 130
     lags.start()  # beside the tables
+    from .. import report  # after the run: its import (in a thread since the start) would hold it up
+
     try:
         report.write_tables(ds, out, config.board)
         summary = report.analyze_run(ds, out, config.board, lags=lags, **analysis)

@@ -251,8 +251,12 @@ class RunInterrupted(Exception):
 
     def __init__(self, done, total, store):
         self.done, self.total, self.store = done, total, store
-        super().__init__(f"interrupted: {done} of {total} drops saved in {store}; "
-                         "run the same command again with --resume to complete it")
+        if done == total:  # the interrupt came during the last batch: the run is whole
+            super().__init__(f"interrupted: all {total} drops saved in {store}, not analysed; "
+                             f"`galton analyze {Path(store).parent}` analyses them")
+        else:
+            super().__init__(f"interrupted: {done} of {total} drops saved in {store}; "
+                             "run the same command again with --resume to complete it")
 
 
 def _lengths(params, time_limit=None):
@@ -416,6 +420,8 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         ds.attrs.update(attrs)
     else:
         consolidate_store(store)
+        if interrupt.requested:  # asked to stop as the last batch ran: stop, with the run whole
+            raise RunInterrupted(drops, drops, store)
         ds = load_ensemble(store)
     # The simulation's wall time, over every session of a resumed run: each finished batch
     # keeps its own kernel time, so a resume adds only the batches it ran.
