@@ -133,7 +133,10 @@ def cmd_map(args):
 
 
 def _map_run(config, analysis, out, keep, tables="auto", device="cpu", client=None):
-    from .. import io
+    # The analyses' import (in a thread since the start) is waited for before the map runs:
+    # its kernel is too short to hide it (the whole command takes as long either way), and
+    # the map's time it reports is its own.
+    from .. import io, report
     from ..io import settings_to_toml
     from ..map.model import MapParams
     from ..map.runner import run_map
@@ -142,8 +145,6 @@ def _map_run(config, analysis, out, keep, tables="auto", device="cpu", client=No
     started = time.perf_counter()
     ds = run_map(board, release, params, trajectories=keep, device=device, client=client)
     wall = time.perf_counter() - started
-    from .. import report  # after the run: its import (in a thread since the start) would hold it up
-
     ds.attrs.update({"config_toml": settings_to_toml(config.settings), "galton_version": __version__,
                      "software_versions": io.software_versions(), "config_name": config.name, "wall_time_s": wall,
                      "seed": params.seed})
