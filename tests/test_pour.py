@@ -141,8 +141,9 @@ def test_a_ball_balanced_on_a_pin_is_not_held_there():
     assert pour.positions()[0, 1] < -board.height
 
 
-def _hopping_on_the_floor(height):
-    """(time, s) a ball let go ``height`` (m) over a bin's floor, at rest, falls asleep."""
+def _hopping_on_the_floor(height, speed=0.0):
+    """(time, s) a ball let go ``height`` (m) over a bin's floor, at rest or rolling along it
+    at ``speed`` (m/s), falls asleep."""
     from galton.dem.pour_params import bins_geometry
 
     config = load_config("njit-90", {**SMALL, "pour.balls": 1})
@@ -152,6 +153,7 @@ def _hopping_on_the_floor(height):
     initial[0, 0] = 0.5 * (dividers[2] + dividers[3])
     initial[0, 1] = floor_y + 0.5 * board.particle_diameter + height
     initial[0, 2] = 0.5 * board.plate_gap
+    initial[0, 3], initial[0, 8] = speed, -speed / (0.5 * board.particle_diameter)  # rolling, not sliding
     pour = Pour.start(config, initial=initial, release_steps=np.zeros(1, dtype=np.int64))
     assert pour_to_end(pour, 2.0) == kernel.SETTLED
     return pour.step * pour.dt
@@ -164,6 +166,20 @@ def test_a_ball_hopping_in_a_bin_sleeps_once_its_hops_stay_small():
     stay under the sleep distance, and it sleeps only after most of that."""
     assert 0.02 <= _hopping_on_the_floor(10e-6) < 0.0215
     assert 0.22 < _hopping_on_the_floor(1e-3) < 0.3
+
+
+def test_a_ball_at_rest_in_a_bin_sleeps_sooner_only_if_it_stays_nearer():
+    """A ball within a sixteenth of the sleep distance d (32 µm) for a quarter of the sleep
+    time T (0.02 s) sleeps then: the same bound on its acceleration as d in T, a 4x tighter
+    one on its speed. Set down on the floor at rest, it is asleep T/4 later; rolling along it
+    at 0.1 d/T, too; at 0.5 d/T (4 µm in T/4, 16 µm in T) only after T, by the coarser test;
+    at 2 d/T, which neither allows, it rolls on (asleep once rolling resistance stops it)."""
+    sleep_time = 0.02
+    assert 0.25 * sleep_time <= _hopping_on_the_floor(0.0) < 0.3 * sleep_time
+    d_over_t = 0.01 * 3.175e-3 / sleep_time
+    assert 0.25 * sleep_time <= _hopping_on_the_floor(0.0, 0.1 * d_over_t) < 0.3 * sleep_time
+    assert sleep_time <= _hopping_on_the_floor(0.0, 0.5 * d_over_t) < 1.1 * sleep_time
+    assert _hopping_on_the_floor(0.0, 2.0 * d_over_t) > 1.5 * sleep_time
 
 
 def _elastic_pour_drift(steps_per_collision):

@@ -124,6 +124,7 @@ class Pour:
         ints[:, kernel.MODE] = kernel.WAITING
         ints[:, kernel.RELEASED] = release_steps
         ints[:, kernel.QUIET] = 0
+        ints[:, kernel.QUIET_FINE] = 0
         ints[:, kernel.PINS] = 0
         ints[:, kernel.BALLS] = 0
         ints[:, kernel.TOUCHING] = 0
@@ -135,7 +136,7 @@ class Pour:
         arrays = {"state": np.ascontiguousarray(initial, dtype=float).copy(), "force": np.zeros((n, 6)),
                   "board_history": board_history, "ball_history": np.zeros((n * kernel.BALL_SLOTS, 4)),
                   "partner": np.full(n * kernel.BALL_SLOTS, -1, dtype=np.int64), "ints": ints,
-                  "exit_x": np.full(n, np.nan), "rest": np.zeros((n, 3)), "heads": np.full(columns * rows, -1, dtype=np.int64),
+                  "exit_x": np.full(n, np.nan), "rest": np.zeros((n, 6)), "heads": np.full(columns * rows, -1, dtype=np.int64),
                   "calendar": np.full(kernel.RING, -1, dtype=np.int64), "active": np.zeros(n, dtype=np.int64),
                   "counters": counters}
         inputs = {"geometry": geometry, "bins": bins, "grid": grid, "material": material, "surface": surface[:4],

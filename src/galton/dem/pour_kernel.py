@@ -40,7 +40,8 @@ spheres rings for ever at micrometre amplitudes: by speed it would never be at r
 distance it is. In a bin its contacts may open and close meanwhile (they ring in and out);
 on the board it must stay in contact throughout, and for ten times the e-folding time of
 toppling off a pin's top, so that a sphere passing over a pin's top slowly is not held
-there. Without sleeping a pile costs a full step per sphere, as in any DEM code.
+there. In a bin it sleeps too once it has stayed within a sixteenth of the sleep distance
+for a quarter of the sleep time (``FINE``). Without sleeping a pile costs a full step per sphere, as in any DEM code.
 
 Ball-ball contacts use the same laws as the board's surfaces (``_contact``), with the
 relative velocity of the contact points, the pair's own history on each side (the two sides
@@ -70,8 +71,12 @@ PARALLEL_MIN = 128
 
 # Columns of the per-sphere integer table.
 MODE, ANCHOR, WAKE, QUIET, RELEASED, EXIT_STEP, CELL, CELL_NEXT, CELL_PREV, CAL_NEXT, CAL_PREV, SLOT, PINS, \
-    BALLS, TOUCHING = range(15)
-N_INTS = 15
+    BALLS, TOUCHING, QUIET_FINE = range(16)
+N_INTS = 16
+#: In a bin a sphere also sleeps once it has stayed within sleep_distance / FINE² for
+#: sleep_steps / FINE: the same bound on its acceleration (2 d / T²), FINE times tighter on
+#: its speed (see :func:`_settle_count`).
+FINE = 4
 # Counters of the whole pour.
 STEP, N_ACTIVE, NEXT_RELEASE, N_EXITED, LAST_EXIT, N_ASLEEP, N_FLYING, FRAMES, BALL_STEPS = range(9)
 N_COUNTERS = 9
@@ -188,14 +193,16 @@ def _land(i, step, state, force, ints, calendar, heads, active, counters, gravit
     if y < bin_top:
         t = (step - ints[i, ANCHOR]) * gravity[3]
         g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
-        start = math.sqrt((state[i, 0] - rest[i, 0]) ** 2 + (state[i, 1] - rest[i, 1]) ** 2
-                          + (state[i, 2] - rest[i, 2]) ** 2)
-        end = math.sqrt((x - rest[i, 0]) ** 2 + (y - rest[i, 1]) ** 2 + (z - rest[i, 2]) ** 2)
-        if max(start, end) + 0.125 * g * t * t <= sleep_distance:  # the path bows out at most g t²/8
-            ints[i, QUIET] += step - ints[i, ANCHOR]  # the steps it flew, the one it lands on the last
-        else:
-            ints[i, QUIET] = 0
-            rest[i, 0], rest[i, 1], rest[i, 2] = x, y, z
+        bow = 0.125 * g * t * t  # the path bows out at most g t²/8
+        for quiet, first, reach in ((QUIET, 0, sleep_distance), (QUIET_FINE, 3, sleep_distance / (FINE * FINE))):
+            start = math.sqrt((state[i, 0] - rest[i, first]) ** 2 + (state[i, 1] - rest[i, first + 1]) ** 2
+                              + (state[i, 2] - rest[i, first + 2]) ** 2)
+            end = math.sqrt((x - rest[i, first]) ** 2 + (y - rest[i, first + 1]) ** 2 + (z - rest[i, first + 2]) ** 2)
+            if max(start, end) + bow <= reach:
+                ints[i, quiet] += step - ints[i, ANCHOR]  # the steps it flew, the one it lands on the last
+            else:
+                ints[i, quiet] = 0
+                rest[i, first], rest[i, first + 1], rest[i, first + 2] = x, y, z
     state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5] = x, y, z, vx, vy, vz
     _unschedule(i, ints, calendar)
     counters[N_FLYING] -= 1
@@ -379,6 +386,7 @@ def _wake_sleeper(k, step, state, force, board_history, ball_history, partner, i
                 ball_history[s, 3] = -ball_history[t, 3]
     counters[N_ASLEEP] -= 1
     ints[k, QUIET] = 1  # settled where it is: it wakes others only once it has moved
+    ints[k, QUIET_FINE] = 1
     _activate(k, ints, active, counters)
     forces_of(k, step, state, force, board_history, ball_history, partner, ints, heads, geometry, bins, grid,
               material, surface, balls_surface, dt, near)
@@ -387,12 +395,18 @@ def _wake_sleeper(k, step, state, force, board_history, ball_history, partner, i
 @njit(cache=True, inline="always")
 def _settle_count(i, state, ints, rest, sleep_distance, bin_top):
     """Count the steps sphere i has stayed within ``sleep_distance`` (m) of one point (QUIET;
-    0: it has just moved off it, and that point is reset). On the board it must stay in
-    contact all the while; in a bin (below ``bin_top``, the dividers' top y, m) contact may
-    open and close meanwhile: a sphere resting in a pile on latching springs rings in and out
-    of contact at micrometres, and none can stay that near one point unsupported for long (in
-    a sleep time of 0.02 s a free fall drops 2 mm). On the board a sphere can pass the
-    top of a pin that slowly, and held still there it would be a pin for the next one."""
+    0: it has just moved off it, and that point, ``rest[i, :3]``, is reset). On the board it
+    must stay in contact all the while; in a bin (below ``bin_top``, the dividers' top y, m)
+    contact may open and close meanwhile: a sphere resting in a pile on latching springs
+    rings in and out of contact at micrometres, and none can stay that near one point
+    unsupported for long (in a sleep time of 0.02 s a free fall drops 2 mm). On the board a
+    sphere can pass the top of a pin that slowly, and held still there it would be a pin for
+    the next one.
+
+    In a bin the steps within sleep_distance / FINE² of a second point (``rest[i, 3:]``) are
+    counted too (QUIET_FINE): a sphere that stays within d / FINE² for T / FINE moves off at
+    an acceleration below 2 d / T², as one within d for T does, and slower than d / (FINE T)
+    against d / T; one moving off a sphere's top (e-folding), further than either allows."""
     x, y, z = state[i, 0], state[i, 1], state[i, 2]
     if ints[i, TOUCHING] & 1 or y < bin_top:
         dx, dy, dz = x - rest[i, 0], y - rest[i, 1], z - rest[i, 2]
@@ -404,15 +418,25 @@ def _settle_count(i, state, ints, rest, sleep_distance, bin_top):
         ints[i, QUIET] = 0
     if ints[i, QUIET] == 0:
         rest[i, 0], rest[i, 1], rest[i, 2] = x, y, z
+    fine = sleep_distance / (FINE * FINE)
+    dx, dy, dz = x - rest[i, 3], y - rest[i, 4], z - rest[i, 5]
+    if y < bin_top and dx * dx + dy * dy + dz * dz <= fine * fine:
+        ints[i, QUIET_FINE] += 1
+    else:
+        ints[i, QUIET_FINE] = 0
+        rest[i, 3], rest[i, 4], rest[i, 5] = x, y, z
 
 
 @njit(cache=True, inline="always")
 def _rested(i, state, ints, bin_top, sleep_steps, board_sleep_steps):
     """Whether sphere i, in contact, has stayed put long enough (:func:`_settle_count`) to be
-    held still: ``sleep_steps`` in a bin (below ``bin_top``, m), ``board_sleep_steps`` on
-    the board."""
-    return (ints[i, TOUCHING] & 1) != 0 and ints[i, QUIET] >= (sleep_steps if state[i, 1] < bin_top
-                                                               else board_sleep_steps)
+    held still: ``sleep_steps`` in a bin (below ``bin_top``, m), or a FINE-th of them nearer
+    still; ``board_sleep_steps`` on the board."""
+    if (ints[i, TOUCHING] & 1) == 0:
+        return False
+    if state[i, 1] < bin_top:
+        return ints[i, QUIET] >= sleep_steps or FINE * ints[i, QUIET_FINE] >= sleep_steps
+    return ints[i, QUIET] >= board_sleep_steps
 
 
 @njit(cache=True, inline="always")
