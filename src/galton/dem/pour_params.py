@@ -54,8 +54,9 @@ class PourParams:
     sleep_distance, sleep_time : float
         A ball in a bin that has stayed within ``sleep_distance`` (m) of one point for
         ``sleep_time`` (s), and is in contact, is held at rest until a moving ball touches
-        it; on the board it must stay in contact throughout, and for at least ten times
-        the e-folding time of toppling off a pin's top; ``sleep_distance = 0``: never (see
+        it (in a bin, also after ``sleep_time`` / 4 within ``sleep_distance`` / 16); on the
+        board it must stay in contact throughout, and for at least ten times the e-folding
+        time of toppling off a pin's top; ``sleep_distance = 0``: never (see
         :mod:`galton.dem.pour_kernel`).
     ball_surface : tuple
         The ball-ball row of the kernel's surface table.
