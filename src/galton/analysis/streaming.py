@@ -120,7 +120,7 @@ class HistoryLags:
 
     def _gather(self):
         """:meth:`gathered`, computed once: each batch's lag functions are written straight into
-        its rows of the two whole arrays (no per-batch arrays to copy: 0.6 s of 1500 drops')."""
+        its rows of the two whole arrays (no per-batch arrays besides them: half the memory)."""
         with self._lock:
             if self._gathered is not None:
                 return self._gathered
