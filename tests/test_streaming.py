@@ -103,7 +103,6 @@ def test_help_loads_no_numerical_library():
     assert done.stdout.strip() == "[]"
 
 
-
 def test_the_run_starts_without_waiting_for_the_analyses_libraries(tmp_path):
     # The analyses' and figures' libraries (SciPy's statistics, matplotlib) load in a thread
     # while the kernel runs: a main thread that imported them (or waited for that thread's
@@ -123,6 +122,7 @@ print(status, sorted(name for name, loaded in seen.items() if loaded), "distribu
 """
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
     assert done.stdout.split("\n")[-2] == "0 [] False", done.stderr
+
 
 def test_convergence_subsets_take_rows_of_one_reading(board, tmp_path):
     from galton.studies.convergence import convergence, ergodicity_of_run, history_lags

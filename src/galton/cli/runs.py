@@ -196,7 +196,9 @@ def _import_in_background(module):
         except BaseException:  # the command's own import says what went wrong, where it is seen
             pass
 
-    threading.Thread(target=load, name=f"import {module}", daemon=True).start()
+    thread = threading.Thread(target=load, name=f"import {module}", daemon=True)
+    thread.start()
+    return thread
 
 
 def _warn_of_wall_pockets(board):
@@ -265,7 +267,7 @@ def _dem_run(config, args, analysis, out, client=None):
     print(f"DEM: {config.dem_drops} drops on {config.name}, dt = {config.dem.time_step:.3g} s "
           f"(t_c / {config.dem.collision_time / config.dem.time_step:.1f}); writing {out}", file=sys.stderr)
     lags = HistoryLags()  # the analyses' lag sums, from each batch while it is in memory
-    importing = []
+    importing = []  # the import's thread, once begun
 
     def on_batch(batch):
         # The analyses' and figures' libraries load while the kernel, which releases the GIL,

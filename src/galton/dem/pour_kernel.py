@@ -181,6 +181,24 @@ def _position_at(i, step, state, ints, gravity):
             z + t * (vz + 0.5 * gravity[2] * t), vx + gravity[0] * t, vy + gravity[1] * t, vz + gravity[2] * t)
 
 
+@njit(cache=True, inline="always")
+def _stay(i, ints, rest, quiet, first, near, steps, x, y, z):
+    """Sphere i stayed ``near`` its point ``rest[i, first:first + 3]`` for ``steps`` more
+    steps: count them in ``ints[i, quiet]``; or it did not: the count restarts from 0, and
+    the point is set where it is now, (x, y, z) (m)."""
+    if near:
+        ints[i, quiet] += steps
+    else:
+        ints[i, quiet] = 0
+        rest[i, first], rest[i, first + 1], rest[i, first + 2] = x, y, z
+
+
+@njit(cache=True, inline="always")
+def _distance2(i, rest, first, x, y, z):
+    """Squared distance (m²) from (x, y, z) to sphere i's point ``rest[i, first:first + 3]``."""
+    return (x - rest[i, first]) ** 2 + (y - rest[i, first + 1]) ** 2 + (z - rest[i, first + 2]) ** 2
+
+
 @njit(cache=True)
 def _land(i, step, state, force, ints, calendar, heads, active, counters, gravity, grid, mass, rest, sleep_distance,
           bin_top):
@@ -191,18 +209,14 @@ def _land(i, step, state, force, ints, calendar, heads, active, counters, gravit
     sets that point anew."""
     x, y, z, vx, vy, vz = _position_at(i, step, state, ints, gravity)
     if y < bin_top:
-        t = (step - ints[i, ANCHOR]) * gravity[3]
+        flown = step - ints[i, ANCHOR]  # the steps it flew, the one it lands on the last
+        t = flown * gravity[3]
         g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
         bow = 0.125 * g * t * t  # the path bows out at most g t²/8
         for quiet, first, reach in ((QUIET, 0, sleep_distance), (QUIET_FINE, 3, sleep_distance / (FINE * FINE))):
-            start = math.sqrt((state[i, 0] - rest[i, first]) ** 2 + (state[i, 1] - rest[i, first + 1]) ** 2
-                              + (state[i, 2] - rest[i, first + 2]) ** 2)
-            end = math.sqrt((x - rest[i, first]) ** 2 + (y - rest[i, first + 1]) ** 2 + (z - rest[i, first + 2]) ** 2)
-            if max(start, end) + bow <= reach:
-                ints[i, quiet] += step - ints[i, ANCHOR]  # the steps it flew, the one it lands on the last
-            else:
-                ints[i, quiet] = 0
-                rest[i, first], rest[i, first + 1], rest[i, first + 2] = x, y, z
+            farthest = math.sqrt(max(_distance2(i, rest, first, state[i, 0], state[i, 1], state[i, 2]),
+                                     _distance2(i, rest, first, x, y, z))) + bow
+            _stay(i, ints, rest, quiet, first, farthest <= reach, flown, x, y, z)
     state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5] = x, y, z, vx, vy, vz
     _unschedule(i, ints, calendar)
     counters[N_FLYING] -= 1
@@ -408,23 +422,11 @@ def _settle_count(i, state, ints, rest, sleep_distance, bin_top):
     an acceleration below 2 d / T², as one within d for T does, and slower than d / (FINE T)
     against d / T; one moving off a sphere's top (e-folding), further than either allows."""
     x, y, z = state[i, 0], state[i, 1], state[i, 2]
-    if ints[i, TOUCHING] & 1 or y < bin_top:
-        dx, dy, dz = x - rest[i, 0], y - rest[i, 1], z - rest[i, 2]
-        if dx * dx + dy * dy + dz * dz > sleep_distance * sleep_distance:
-            ints[i, QUIET] = 0
-        else:
-            ints[i, QUIET] += 1
-    else:
-        ints[i, QUIET] = 0
-    if ints[i, QUIET] == 0:
-        rest[i, 0], rest[i, 1], rest[i, 2] = x, y, z
+    in_bin = y < bin_top
     fine = sleep_distance / (FINE * FINE)
-    dx, dy, dz = x - rest[i, 3], y - rest[i, 4], z - rest[i, 5]
-    if y < bin_top and dx * dx + dy * dy + dz * dz <= fine * fine:
-        ints[i, QUIET_FINE] += 1
-    else:
-        ints[i, QUIET_FINE] = 0
-        rest[i, 3], rest[i, 4], rest[i, 5] = x, y, z
+    _stay(i, ints, rest, QUIET, 0, ((ints[i, TOUCHING] & 1) != 0 or in_bin)
+          and _distance2(i, rest, 0, x, y, z) <= sleep_distance * sleep_distance, 1, x, y, z)
+    _stay(i, ints, rest, QUIET_FINE, 3, in_bin and _distance2(i, rest, 3, x, y, z) <= fine * fine, 1, x, y, z)
 
 
 @njit(cache=True, inline="always")
