@@ -6,14 +6,18 @@ pours each number of balls at the same feed rate and prints the simulated time, 
 time, the active ball-steps (balls stepped by velocity Verlet, summed over steps) and the
 wall time per ball-step, then each pour's cost against the smallest one's, per ball. Then,
 as a baseline run side by side, a small pour without sleeping (every ball in a pile stepped
-at every step, as a plain DEM code steps it) to the time the same pour with it settled.
+at every step, as a plain DEM code steps it) to the time the same pour with it settled; and
+the smallest pour again with the step loop compiled with Numba's defaults, which count the
+references to every array a function is handed (``pour_kernel.CPU_ONLY`` turns them off).
 """
 
 import argparse
+import contextlib
 import platform
 import time
 
 import numba
+from numba.core.registry import CPUDispatcher
 
 import galton
 from galton.dem import pour_kernel as kernel
@@ -31,6 +35,22 @@ def pour_once(config):
     counters = pour.arrays["counters"]
     outcome = {kernel.SETTLED: "settled", kernel.CLOGGED: "clogged"}.get(reason, "time limit")
     return counters[kernel.STEP] * pour.dt, wall, int(counters[kernel.BALL_STEPS]), outcome
+
+
+@contextlib.contextmanager
+def reference_counted():
+    """The pour kernel's CPU-only functions (``pour_kernel.CPU_ONLY``) compiled anew with
+    Numba's defaults, reference counting on, while in the block: the baseline of that choice."""
+    cpu_only = {name: f for name, f in vars(kernel).items()
+                if isinstance(f, CPUDispatcher) and f.targetoptions.get("_nrt") is False}
+    try:
+        for name, f in cpu_only.items():  # advance, compiled at its first call, calls these
+            options = {k: v for k, v in f.targetoptions.items() if k not in ("_nrt", "cache", "nopython")}
+            setattr(kernel, name, numba.njit(**options)(f.py_func))
+        yield
+    finally:
+        for name, f in cpu_only.items():
+            setattr(kernel, name, f)
 
 
 def main():
@@ -64,6 +84,14 @@ def main():
     simulated, wall_awake, steps, outcome = pour_once(galton.load_config(args.preset, awake))
     print(f"{args.baseline_balls} balls, never sleeping (baseline), to the same time: {wall_awake:.1f} s wall, "
           f"{steps / 1e6:.1f} M ball-steps: sleeping is {wall_awake / wall:.1f} x faster")
+    config = galton.load_config(args.preset, {**overrides, "pour.balls": args.balls[0], "pour.feed_rate": args.feed_rate})
+    with reference_counted():
+        pour_once(galton.load_config(args.preset, {**overrides, "pour.balls": 4}))  # compiles
+        _, wall_counted, steps_counted, _ = pour_once(config)
+    _, wall, steps, _ = pour_once(config)
+    assert steps == steps_counted, "the same pour either way"
+    print(f"{args.balls[0]} balls, the step loop with Numba's reference counts (baseline): {wall_counted:.1f} s wall, "
+          f"without them: {wall:.1f} s: {wall_counted / wall:.2f} x faster")
 
 if __name__ == "__main__":
     main()

@@ -77,6 +77,13 @@ N_INTS = 16
 #: sleep_steps / FINE: the same bound on its acceleration (2 d / T²), FINE times tighter on
 #: its speed (see :func:`_settle_count`).
 FINE = 4
+#: Options of the functions only the CPU runs (the step loop, its passes, flights, wakes).
+#: Numba counts the references to every array a function is handed, on entry and exit and
+#: in every inlined call, by atomic instructions: sampled with ``perf``, they were 55 % of a
+#: pour's time. These functions allocate nothing, so they run without Numba's runtime, which
+#: those counts serve (``_nrt=False``, a target option of Numba's CPU target). The
+#: functions the GPU's kernels call keep Numba's defaults.
+CPU_ONLY = {"cache": True, "_nrt": False}
 # Counters of the whole pour.
 STEP, N_ACTIVE, NEXT_RELEASE, N_EXITED, LAST_EXIT, N_ASLEEP, N_FLYING, FRAMES, BALL_STEPS = range(9)
 N_COUNTERS = 9
@@ -199,7 +206,7 @@ def _distance2(i, rest, first, x, y, z):
     return (x - rest[i, first]) ** 2 + (y - rest[i, first + 1]) ** 2 + (z - rest[i, first + 2]) ** 2
 
 
-@njit(cache=True)
+@njit(**CPU_ONLY)
 def _land(i, step, state, force, ints, calendar, heads, active, counters, gravity, grid, mass, rest, sleep_distance,
           bin_top):
     """A flying sphere's flight ends at ``step``: its state there, exactly as velocity Verlet
@@ -383,7 +390,7 @@ def _update_forces(i, step, state, force, board_history, ball_history, partner, 
     ints[i, BALLS] += new_balls
 
 
-@njit(cache=True)
+@njit(**CPU_ONLY)
 def _wake_sleeper(k, step, state, force, board_history, ball_history, partner, ints, heads, active, counters,
                   geometry, bins, grid, material, surface, balls_surface, dt, near):
     """Sphere k, asleep, moves again from the next step: each contact it keeps with an active
@@ -516,7 +523,7 @@ def _time_to_meet(rx, ry, rz, ux, uy, uz, distance):
     return first if count >= 1 else math.inf
 
 
-@njit(cache=True)
+@njit(**CPU_ONLY)
 def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exit_y, dt, margin, cushion, skin,
                  t_end):
     """How long sphere i (active, touching nothing) can fly, s: 0 if it must be stepped.
@@ -612,14 +619,14 @@ def _flight_time(i, step, state, ints, heads, geometry, bins, grid, gravity, exi
                              0.01 * dt)
 
 
-@njit(cache=True)
+@njit(**CPU_ONLY)
 def _drift_range(first, stop, active, state, force, dt, mass, inertia):
     half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
     for a in range(first, stop):
         _kick_drift(active[a], state, force, half_over_mass, half_over_inertia, dt)
 
 
-@njit(cache=True)
+@njit(**CPU_ONLY)
 def _forces_range(first, stop, active, step, state, force, board_history, ball_history, partner, ints, heads, geometry,
                   bins, grid, material, surface, balls_surface, dt, near):
     board, table, balls = _as_values(geometry, surface, balls_surface)
@@ -628,14 +635,14 @@ def _forces_range(first, stop, active, step, state, force, board_history, ball_h
                        grid, material, table, balls, dt, near)
 
 
-@njit(cache=True)
+@njit(**CPU_ONLY)
 def _kick_range(first, stop, active, state, force, dt, mass, inertia):
     half_over_mass, half_over_inertia = 0.5 * dt / mass, 0.5 * dt / inertia
     for a in range(first, stop):
         _kick(active[a], state, force, half_over_mass, half_over_inertia)
 
 
-@njit(parallel=True, cache=True, nogil=True)
+@njit(parallel=True, nogil=True, **CPU_ONLY)
 def _move_in_parallel(count, threads, active, step, state, force, board_history, ball_history, partner, ints, heads,
                       geometry, bins, grid, material, surface, balls_surface, dt, near):
     """One velocity-Verlet step of the active spheres over every core (half kick and drift,
@@ -667,7 +674,7 @@ def _as_values(geometry, surface, balls_surface):
     return board_scalars(geometry), surface_rows(surface), balls
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True, **CPU_ONLY)
 def advance(state, force, board_history, ball_history, partner, ints, exit_x, rest, heads, calendar, active, counters,
             scratch, frames, geometry, bins, grid, material, surface, balls_surface, settings, stop_step):
     """Advance a pour, from ``counters[STEP]`` until ``stop_step``, the frame buffer is
@@ -726,7 +733,7 @@ def advance(state, force, board_history, ball_history, partner, ints, exit_x, re
     board_sleep_steps, cushion = int(settings[9]), settings[10]
     threads = int(settings[8])
     mass, inertia = material[0], material[2]
-    gravity = np.array([material[3], material[4], material[5], dt])
+    gravity = (material[3], material[4], material[5], dt)
     radius = geometry[7]
     near = 2.0 * radius + margin
     nx_cells = int(grid[3])
