@@ -647,9 +647,9 @@ def _move_in_parallel(count, threads, active, step, state, force, board_history,
                       geometry, bins, grid, material, surface, balls_surface, dt, near):
     """One velocity-Verlet step of the active spheres over every core (half kick and drift,
     the forces at the new positions, the second half kick): each pass a few large blocks of
-    spheres, each block one call (a call's arrays are reference-counted, shared by the
-    threads: per sphere, that cost more than the sphere's forces). The cell list is updated
-    between, on one core."""
+    spheres, each block one call (with Numba's runtime a call's arrays were reference-counted,
+    shared by the threads: per sphere, that cost more than the sphere's forces; see
+    :data:`CPU_ONLY`). The cell list is updated between, on one core."""
     blocks = 4 * threads
     size = (count + blocks - 1) // blocks
     mass, inertia = material[0], material[2]
