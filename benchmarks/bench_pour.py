@@ -93,5 +93,6 @@ def main():
     print(f"{args.balls[0]} balls, the step loop with Numba's reference counts (baseline): {wall_counted:.1f} s wall, "
           f"without them: {wall:.1f} s: {wall_counted / wall:.2f} x faster")
 
+
 if __name__ == "__main__":
     main()
