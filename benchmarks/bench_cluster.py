@@ -38,7 +38,8 @@ def main():
     with dask_client(workers=args.workers) as client:
         print(f"cluster start: {time.perf_counter() - started:.2f} s")
         jobs = {
-            "DEM": lambda c: run_dem(config, drops=args.dem_drops, histories=False, client=c).exit_x.values,
+            "DEM": lambda c: run_dem(config, drops=args.dem_drops, histories=False, batch_size=50,
+                                     client=c).exit_x.values,
             "map": lambda c: run_map(config.board, config.release, params, batch_size=100_000, client=c).exit_x.values,
         }
         for name, job in jobs.items():

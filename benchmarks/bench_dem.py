@@ -57,7 +57,7 @@ def main():
             run_config = galton.load_config(preset, {"dem.integrator": integrator})
             with tempfile.TemporaryDirectory() as folder:
                 start = time.perf_counter()
-                ds = run_dem(run_config, drops=drops, store=f"{folder}/ensemble.zarr")
+                ds = run_dem(run_config, drops=drops, store=f"{folder}/ensemble.zarr", batch_size=50)  # the README: batches of 50
                 wall = time.perf_counter() - start
                 simulated = float(ds.residence_time.sum())
                 exited = int(ds.exited.sum())

@@ -356,8 +356,10 @@ def test_a_damaged_store_is_refused_and_resume_redoes_its_batches(tmp_path):
     (cut / "ensemble.zarr" / "exited" / "c" / "1").unlink()  # one chunk of `exited` lost
     status, _, err = galton("analyze", str(cut))
     assert status == 2 and "drops 2-3 no longer match their checksums" in err and "--resume" in err
-    assert main(["run", str(config), "--drops", "6", "--batch-size", "2", "--out", str(cut), "--resume",
-                 "--no-progress"]) == 0
+    status, _, err = galton("run", str(config), "--drops", "6", "--batch-size", "3", "--out", str(cut), "--resume")
+    assert status == 2 and "--batch-size = 3: the stored run used 2" in err
+    # without --batch-size, a resume takes the stored run's (a new run's default is another)
+    assert main(["run", str(config), "--drops", "6", "--out", str(cut), "--resume", "--no-progress"]) == 0
     first, again = (json.loads((out / "summary.json").read_text()) for out in (whole, cut))
     for key in ("exit_std_m", "D_msd_m2_s", "residence_time_mean_s", "ball_steps"):
         assert first[key] == again[key]

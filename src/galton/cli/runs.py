@@ -56,7 +56,8 @@ def add_commands(commands):
                    "(config, drops, seed, batch size) and say whether the result is bit-identical (exit status 0) "
                    "or not (1, with what differs); notes software versions that differ from the recorded ones. "
                    "The replay is kept only with --out")
-    p.add_argument("--batch-size", type=int, default=50, help="drops per parallel batch (default 50)")
+    p.add_argument("--batch-size", type=int, help="drops per parallel batch (default 100; on --resume, the stored "
+                   "run's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_analysis_options(p)
     p.add_argument("--device", choices=DEVICES, help="gpu: an NVIDIA GPU, one thread per drop "
@@ -169,7 +170,7 @@ def cmd_run(args):
                  if getattr(args, key) is not None}
     config = load_config(config_source(args), overrides)
     analysis = analysis_options(args)
-    if args.batch_size < 1:
+    if args.batch_size is not None and args.batch_size < 1:
         raise ConfigError("--batch-size", args.batch_size, "must be positive")
     from ..resources import check_bin_width
     from ..dem.runner import check_ensemble_memory

@@ -34,6 +34,11 @@ from .params import SURFACES
 HISTORY_CHUNK = 5000
 #: Zstandard at level 1: 15 % faster to write than the default level, as small.
 HISTORY_CODEC_LEVEL = 1
+#: Drops a batch of a new run (and a Zarr chunk along drops) unless asked otherwise:
+#: ``galton run`` on njit-90 took 6.4 s (median of 5) at 100 against 6.9 s at 50, whose more
+#: and smaller writes held up the kernel, and more at 200 and 300 (longer tails of the
+#: batch's slowest drops). Results do not depend on it.
+BATCH_SIZE = 100
 
 
 def kernel_arguments(board, params, gravity=None):
@@ -306,7 +311,7 @@ def compute_batch(board, params, release, seed, start, stop, histories=True, buf
     return _batch_dataset(board, params, start, initial, result, time.perf_counter() - started)
 
 
-def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=50, progress=False,
+def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=None, progress=False,
             histories=True, client=None, on_batch=None):
     """Run a DEM ensemble (the project's main job).
 
@@ -322,8 +327,9 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         ensemble is kept in memory.
     resume : bool
         Continue an interrupted run in ``store``; the result equals an uninterrupted run.
-    batch_size : int
-        Drops per parallel batch (and per Zarr chunk); results do not depend on it.
+    batch_size : int, optional
+        Drops per parallel batch (and per Zarr chunk); results do not depend on it. Default:
+        the stored run's when resuming one, else :data:`BATCH_SIZE`.
     progress : bool
         Show a progress bar (drops done, ETA) on stderr.
     histories : bool
@@ -359,7 +365,7 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
         raise ConfigError("dem.drops", drops, "must be positive")
     if not 0 <= seed <= MAX_SEED:
         raise ConfigError("dem.seed", seed, "must be a whole number from 0 to 2**63 - 1")
-    if batch_size < 1:
+    if batch_size is not None and batch_size < 1:
         raise ConfigError("--batch-size", batch_size, "must be positive")
     check_ensemble_memory(drops)
     params = config.dem
@@ -373,11 +379,13 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     if store is not None:
         store = Path(store)
         if resume and store.exists():
-            done = _check_resumable(store, attrs, batch_size)
+            done, batch_size = _check_resumable(store, attrs, batch_size)
         else:  # made whole under a temporary name: a kill mid-creation leaves no half store
+            batch_size = BATCH_SIZE if batch_size is None else batch_size
             with atomic_output(store) as temporary:
                 _create_store(temporary, drops, max_samples, batch_size, attrs, params.sample_interval)
         arrays = _open_for_writing(store)
+    batch_size = BATCH_SIZE if batch_size is None else batch_size
     spans = [(start, min(drops, start + batch_size)) for start in range(0, drops, batch_size)]
     spans = [(start, stop) for start, stop in spans if not done[start:stop].all()]
     pieces = []
@@ -544,18 +552,19 @@ def _settings_of(text):
         return None
 
 
-def check_resumable(config, store, batch_size, drops=None, seed=None):
+def check_resumable(config, store, batch_size=None, drops=None, seed=None):
     """Refuse (ConfigError) a resume of ``store`` with another config, seed, drop count or
-    batch size; returns which drops are done and sound."""
+    batch size (None: the stored run's); returns which drops are done and sound."""
     drops = config.dem_drops if drops is None else int(drops)
     seed = config.dem_seed if seed is None else int(seed)
-    return _check_resumable(Path(store), ensemble_attrs(config, drops, seed), batch_size)
+    return _check_resumable(Path(store), ensemble_attrs(config, drops, seed), batch_size)[0]
 
 
 def _check_resumable(store, attrs, batch_size):
-    """Which drops of a stored run are done and sound; refuses another run's store. Batches
-    that fail their checksum are marked not done, so the resume redoes them (each drop's
-    result depends on seed and index alone)."""
+    """Which drops of a stored run are done and sound, and its batch size (``batch_size``,
+    checked against the stored run's, or the stored run's if None); refuses another run's
+    store. Batches that fail their checksum are marked not done, so the resume redoes them
+    (each drop's result depends on seed and index alone)."""
     existing = open_checked(store, "--resume", allow_damaged_batches=True)
     if existing.attrs.get("model") != "dem":
         raise ConfigError("--resume", str(store.parent), "holds a map run, not a DEM run")
@@ -568,9 +577,11 @@ def _check_resumable(store, attrs, batch_size):
                           + _settings_difference(existing.attrs.get("config_toml", ""), attrs["config_toml"]))
     chunks = existing.completed.encoding.get("chunks") or existing.completed.encoding.get("preferred_chunks", {})
     stored_batch = chunks[0] if isinstance(chunks, tuple) else None
-    if stored_batch is not None and stored_batch != batch_size:
+    if batch_size is None:
+        batch_size = BATCH_SIZE if stored_batch is None else stored_batch
+    elif stored_batch is not None and stored_batch != batch_size:
         raise ConfigError("--batch-size", batch_size, f"the stored run used {stored_batch}; resume with the same")
     done = existing.completed.values.astype(bool)
     for start, stop in damaged_batches(existing):
         done[start:stop] = False
-    return done
+    return done, batch_size
