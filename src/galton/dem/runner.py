@@ -273,7 +273,7 @@ def _lengths(params, time_limit=None):
 
 class HistoryBuffers:
     """History arrays handed out in turn, so that a run's batches reuse two of them: a batch's
-    histories are a fresh 54 MB array on njit-90, and the operating system's zeroing of its
+    histories are a fresh 108 MB array on njit-90 (100 drops), and the operating system's zeroing of its
     pages on first touch cost the kernel 40 % of its time here. A batch's buffer comes round
     again two batches later, once its batch is written (the run waits for that first)."""
 
