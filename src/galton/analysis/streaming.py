@@ -92,8 +92,8 @@ class HistoryLags:
         width = int(lengths[rows].max(initial=1))
         if len(rows) and np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows))):
             rows = slice(int(rows[0]), int(rows[0]) + len(rows))  # a block of rows (the first n drops): a view, no copy
-        part._batches[0] = (np.arange(len(lengths[rows])), lengths[rows], None, None)
-        part._spans[0] = len(lengths[rows])
+        part._batches[0] = (np.arange(len(positions)), lengths[rows], None, None)
+        part._spans[0] = len(positions)
         part._done[0] = (msd[rows, :width], vacf[rows, :width])
         return part
 

@@ -376,16 +376,17 @@ def run_dem(config, drops=None, seed=None, store=None, resume=False, batch_size=
     max_samples = params.max_samples if histories else 1
     attrs = ensemble_attrs(config, drops, seed)
     done = np.zeros(drops, dtype=bool)
+    store = None if store is None else Path(store)
+    resuming = store is not None and resume and store.exists()
+    if batch_size is None and not resuming:  # a resume takes the stored run's
+        batch_size = BATCH_SIZE
     if store is not None:
-        store = Path(store)
-        if resume and store.exists():
+        if resuming:
             done, batch_size = _check_resumable(store, attrs, batch_size)
         else:  # made whole under a temporary name: a kill mid-creation leaves no half store
-            batch_size = BATCH_SIZE if batch_size is None else batch_size
             with atomic_output(store) as temporary:
                 _create_store(temporary, drops, max_samples, batch_size, attrs, params.sample_interval)
         arrays = _open_for_writing(store)
-    batch_size = BATCH_SIZE if batch_size is None else batch_size
     spans = [(start, min(drops, start + batch_size)) for start in range(0, drops, batch_size)]
     spans = [(start, stop) for start, stop in spans if not done[start:stop].all()]
     pieces = []
