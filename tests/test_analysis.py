@@ -125,6 +125,33 @@ def test_radial_method_bias_on_1d_is_as_documented():
     assert result.diffusion / true_d == pytest.approx(0.61, abs=0.01)
 
 
+@pytest.mark.parametrize("largest", [None, 400])
+def test_radial_slope_stderr_is_the_spread_of_slopes_over_ensembles(largest):
+    # The bootstrap's error against the slopes' real spread over independent ensembles of
+    # 1000 drops; resampled 400 at a time (scaled by sqrt(400 / 1000)) as well.
+    from galton.analysis.dispersion import RADIAL_BOOTSTRAP_SIZE, _slope_stderr
+
+    rng = np.random.default_rng(21)
+    ensembles = [rng.normal(0, 1.0, 1000) for _ in range(80)]
+    slopes = [radial_dispersion(x).slope for x in ensembles]
+    errors = [_slope_stderr(np.abs(x), largest=largest or RADIAL_BOOTSTRAP_SIZE, seed=k)
+              for k, x in enumerate(ensembles)]
+    assert np.mean(errors) / np.std(slopes, ddof=1) == pytest.approx(1.0, abs=0.2)
+
+
+def test_radial_resamples_are_fitted_as_one_fit_each():
+    from galton.analysis.dispersion import RADIAL_BOOTSTRAP, _radial_fit, _radial_slopes, _slope_stderr
+
+    rng = np.random.default_rng(22)
+    radii = np.sort(np.abs(rng.normal(size=(4, 300))).round(2), axis=1)  # rounded: many ties
+    assert _radial_slopes(radii) == pytest.approx([_radial_fit(row)[3][0] for row in radii], rel=1e-12)
+    # the whole bootstrap against its resamples drawn and fitted one at a time
+    radius = np.sort(radii[0])
+    picks = np.random.default_rng(3).integers(0, len(radius), (RADIAL_BOOTSTRAP, len(radius)))
+    one_by_one = [_radial_fit(radius[row])[3][0] for row in picks]
+    assert _slope_stderr(radii[0], seed=3) == pytest.approx(np.std(one_by_one, ddof=1), rel=1e-9)
+
+
 def test_gaussian_exit_distribution_passes_normality():
     rng = np.random.default_rng(9)
     dist = exit_distribution(rng.normal(0.01, 0.03, 3000))

@@ -2,6 +2,7 @@
 the libraries load) answered on one line like one at any later moment."""
 
 import _thread
+import gc
 import os
 import signal
 import sys
@@ -24,6 +25,14 @@ def main(argv=None):
     """Run the ``galton`` command (see :func:`galton.cli.main`), then end the process with its
     exit status."""
     sys.unraisablehook = _deliver_keyboard_interrupts
+    # The libraries' imports make a million objects that live as long as the process: with
+    # Python's default threshold (a collection every 700 new objects) the collector went
+    # through them again and again: 0.33 s of `galton map`'s 3.3 s here and 0.47 s of `galton
+    # run`'s; every 10 000, 0.12 and 0.16 s.
+    gc.set_threshold(10_000, 10, 10)
+    # OpenBLAS's threads spin between calls on the cores the kernels use, for matrices of a
+    # few hundred numbers at most here; one thread, as Dask's nanny gives its workers.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         from .cli import main as command
     except KeyboardInterrupt:

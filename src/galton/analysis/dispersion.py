@@ -110,11 +110,37 @@ def _slope_stderr(radius, resamples=RADIAL_BOOTSTRAP, largest=RADIAL_BOOTSTRAP_S
     """Bootstrap standard error of the radial slope over drops. (The fit's own error is far
     too small: the sorted points are strongly correlated.) Ensembles over ``largest`` drops
     are resampled ``largest`` at a time and the error scaled by sqrt(largest / n), as for
-    any statistic whose error falls as 1/sqrt(n)."""
+    any statistic whose error falls as 1/sqrt(n). The resamples are fitted together, as
+    rows of arrays (8 ms for a c sweep's 2000 drops, against 22 ms one at a time)."""
     rng = np.random.default_rng(seed)
+    radius = np.sort(radius)
     size = min(len(radius), largest)
-    slopes = [_radial_fit(rng.choice(radius, size))[3][0] for _ in range(resamples)]
-    return float(np.std(slopes, ddof=1) * np.sqrt(size / len(radius)))
+    block = max(1, min(resamples, 200_000 // size))  # a block's arrays stay in the cache
+    slopes = []
+    for start in range(0, resamples, block):
+        picks = rng.integers(0, len(radius), (min(block, resamples - start), size))
+        picks.sort(axis=1)  # drops in order of radius: each resample sorted
+        slopes.append(_radial_slopes(radius[picks]))
+    return float(np.std(np.concatenate(slopes), ddof=1) * np.sqrt(size / len(radius)))
+
+
+def _radial_slopes(radii):
+    """The radial fit's slope (m²) of each row of ``radii`` (sorted radii, m), with ties as
+    :func:`_radial_fit` counts them: N(r) counts the drops strictly inside r."""
+    n0 = radii.shape[1]
+    first = np.ones(radii.shape, dtype=bool)
+    first[:, 1:] = radii[:, 1:] != radii[:, :-1]
+    inside = np.maximum.accumulate(np.where(first, np.arange(n0), 0), axis=1)
+    x = np.log(n0 / (n0 - inside))
+    y = radii**2
+    weight = (inside / n0 <= RADIAL_FIT_FRACTION).astype(float)
+    count = weight.sum(axis=1, keepdims=True)
+    dx = x - (weight * x).sum(axis=1, keepdims=True) / count
+    dy = y - (weight * y).sum(axis=1, keepdims=True) / count
+    sxx = (weight * dx * dx).sum(axis=1)
+    if not np.all(sxx > 0):  # as _line refuses them
+        raise ValueError("cannot fit a line: all x values are identical")
+    return (weight * dx * dy).sum(axis=1) / sxx
 
 
 def variance_diffusion(displacement, residence_time):

@@ -49,8 +49,9 @@ class HistoryLags:
         exited = np.asarray(exited, dtype=bool)
         lengths = np.asarray(n_samples, dtype=np.int64)[exited]
         width = int(lengths.max(initial=0))
-        kept = (first_drop + np.flatnonzero(exited), lengths, np.asarray(x)[exited, :width].astype(np.float32),
-                np.asarray(vx)[exited, :width].astype(np.float32))
+        kept = (first_drop + np.flatnonzero(exited), lengths,
+                np.asarray(x)[exited, :width].astype(np.float32, copy=False),
+                np.asarray(vx)[exited, :width].astype(np.float32, copy=False))
         with self._lock:
             self._batches[int(first_drop)] = kept
             self._spans[int(first_drop)] = len(exited)

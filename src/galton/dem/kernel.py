@@ -112,10 +112,10 @@ def _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass, h
 
 @njit(cache=True, inline="always")
 def _record(history, sample, x, y, z, vx, vy, vz, wx, wy, wz):
-    """Write one sample of the state into row ``sample`` of ``history``."""
-    history[sample, 0], history[sample, 1], history[sample, 2] = x, y, z
-    history[sample, 3], history[sample, 4], history[sample, 5] = vx, vy, vz
-    history[sample, 6], history[sample, 7], history[sample, 8] = wx, wy, wz
+    """Write one sample of the state into column ``sample`` of ``history`` (a row per variable)."""
+    history[0, sample], history[1, sample], history[2, sample] = x, y, z
+    history[3, sample], history[4, sample], history[5, sample] = vx, vy, vz
+    history[6, sample], history[7, sample], history[8, sample] = wx, wy, wz
 
 
 @njit(cache=True, inline="always")
@@ -126,14 +126,14 @@ def _fly(steps, dt, x, y, z, vx, vy, vz, wx, wy, wz, ax, ay, az, history, sample
     Returns the new (x, y, z, vx, vy, vz), samples written and steps until the next sample.
     """
     elapsed = 0
-    while until_sample < steps - elapsed and samples < history.shape[0]:
+    while until_sample < steps - elapsed and samples < history.shape[1]:
         elapsed += until_sample
         t = elapsed * dt
-        history[samples, 0] = x + t * (vx + 0.5 * ax * t)
-        history[samples, 1] = y + t * (vy + 0.5 * ay * t)
-        history[samples, 2] = z + t * (vz + 0.5 * az * t)
-        history[samples, 3], history[samples, 4], history[samples, 5] = vx + ax * t, vy + ay * t, vz + az * t
-        history[samples, 6], history[samples, 7], history[samples, 8] = wx, wy, wz
+        history[0, samples] = x + t * (vx + 0.5 * ax * t)
+        history[1, samples] = y + t * (vy + 0.5 * ay * t)
+        history[2, samples] = z + t * (vz + 0.5 * az * t)
+        history[3, samples], history[4, samples], history[5, samples] = vx + ax * t, vy + ay * t, vz + az * t
+        history[6, samples], history[7, samples], history[8, samples] = wx, wy, wz
         samples += 1
         until_sample = steps_per_sample
     until_sample -= steps - elapsed
@@ -376,9 +376,10 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         within :data:`COLLAPSE_TIME` are collapsed into such a slide first. On a tilted
         board the ball spends most of its stepped time so; a vertical board never presses
         on a plate, and nothing changes there.
-    history : ndarray, shape (max_samples, 9), float32
-        Filled with the state at t = 0, s dt, 2 s dt, ... up to the end of the drop, NaN
-        after it.
+    history : ndarray, shape (9, max_samples), float32
+        A row per variable of :data:`galton.state.STATE` (each stored as one array: no
+        copy between the kernel and the store), filled with the state at t = 0, s dt,
+        2 s dt, ... up to the end of the drop, NaN after it.
     contacts : ndarray, shape (6, 5)
         Scratch: each contact slot's history (:data:`CONTACT_COLUMNS`).
     final : ndarray, shape (9,)
@@ -418,7 +419,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         for column in range(4):
             contacts[slot, column] = 0.0
         contacts[slot, 4] = -1.0
-    max_samples = history.shape[0]
+    max_samples = history.shape[1]
     samples = 0
     step = 0
     until_sample = 0
@@ -540,9 +541,9 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                     break
     final[0], final[1], final[2], final[3], final[4], final[5] = x, y, z, vx, vy, vz
     final[6], final[7], final[8] = wx, wy, wz
-    for sample in range(samples, max_samples):
-        for k in range(9):
-            history[sample, k] = math.nan
+    for k in range(9):
+        for sample in range(samples, max_samples):
+            history[k, sample] = math.nan
     return step, samples, pin_contacts, wall_contacts, exited
 
 
@@ -551,7 +552,7 @@ def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, m
                    hybrid, slide, history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
     """Run drops ``initial[i]`` in parallel; each fills row i of every output array.
 
-    Outputs: ``history`` (n, max_samples, 9) float32; ``final_state`` (n, 9); ``steps``,
+    Outputs: ``history`` (n, 9, max_samples) float32 (a row per variable of :data:`galton.state.STATE`); ``final_state`` (n, 9); ``steps``,
     ``samples``, ``pin_contacts``, ``wall_contacts`` (n,) int64; ``exited`` (n,) bool. A drop's result depends on
     its initial state alone, never on the thread or the batch that ran it.
     """

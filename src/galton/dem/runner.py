@@ -134,23 +134,25 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
     device : str, optional
         Override of ``params.device`` ("cpu" or "gpu"; see :mod:`galton.dem.gpu`).
     history : ndarray, optional
-        A float32 array of at least (n, samples, 9) to record into, e.g. one reused from
-        batch to batch (:class:`HistoryBuffers`); default a new one.
+        A float32 array of at least (n, 9, samples) to record into (the kernel's layout: a
+        row per variable), e.g. one reused from batch to batch (:class:`HistoryBuffers`);
+        default a new one.
 
     Returns
     -------
     dict of ndarray
-        ``history`` (n, samples, 9) float32, ``final_state`` (n, 9), ``steps``, ``samples``,
-        ``pin_contacts``, ``wall_contacts`` (n,) int64, ``exited`` (n,) bool.
+        ``history`` (n, samples, 9) float32 (a view of the kernel's array), ``final_state``
+        (n, 9), ``steps``, ``samples``, ``pin_contacts``, ``wall_contacts`` (n,) int64,
+        ``exited`` (n,) bool.
     """
     initial = np.ascontiguousarray(initial, dtype=float).reshape(-1, len(STATE))
     geometry, material, surface, exit_y = kernel_arguments(board, params, gravity)
     max_steps, max_samples = _lengths(params, time_limit)
     max_samples = max_samples if histories else 1
     n = len(initial)
-    shape = (n, max_samples, len(STATE))
+    shape = (n, len(STATE), max_samples)
     out = {
-        "history": np.empty(shape, dtype=np.float32) if history is None else history[:n, :max_samples],
+        "history": np.empty(shape, dtype=np.float32) if history is None else history[:n, :, :max_samples],
         "final_state": np.empty((n, len(STATE))),
         "steps": np.empty(n, dtype=np.int64),
         "samples": np.empty(n, dtype=np.int64),
@@ -168,7 +170,7 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
 
         simulate_drops_gpu(initial, geometry, material, surface, params.time_step, params.steps_per_sample, max_steps,
                            exit_y, hybrid, slide, out)
-        return out
+        return _samples_last(out)
     previous = numba.set_parallel_chunksize(1)  # drops differ in length: hand them out one by one
     try:
         simulate_drops(initial, geometry, material, surface, params.time_step, params.steps_per_sample, max_steps, exit_y,
@@ -176,7 +178,12 @@ def simulate(board, params, initial, gravity=None, time_limit=None, histories=Tr
                        out["wall_contacts"], out["exited"])
     finally:
         numba.set_parallel_chunksize(previous)
-    return out
+    return _samples_last(out)
+
+
+def _samples_last(out):
+    """``out`` with its histories seen as (drop, sample, variable), as they are analysed."""
+    return {**out, "history": out["history"].transpose(0, 2, 1)}
 
 
 def _batch_dataset(board, params, first_drop, initial, result, compute_time):
@@ -305,7 +312,7 @@ def compute_batch(board, params, release, seed, start, stop, histories=True, buf
     initial = initial_states(board, release, seed, start, stop - start)
     history = None
     if buffers is not None and histories:
-        history = buffers.next((stop - start, _lengths(params)[1], len(STATE)))
+        history = buffers.next((stop - start, len(STATE), _lengths(params)[1]))
     started = time.perf_counter()
     result = simulate(board, params, initial, histories=histories, history=history)
     return _batch_dataset(board, params, start, initial, result, time.perf_counter() - started)
@@ -450,36 +457,46 @@ def check_ensemble_memory(drops):
 
 
 def _open_for_writing(store):
-    """The store's arrays, opened once for the run's batch writes: {name: zarr.AsyncArray}."""
+    """The store's arrays, opened once for the run's batch writes: {name: zarr.AsyncArray}.
+
+    Every chunk is written, without Zarr's test of whether it holds only the fill value:
+    a batch's region spans only the samples its drops used, so none does, and the test
+    (a chunk of NaN made and compared with each) took 7 % of the writing's time here."""
     import zarr
 
     group = zarr.open_group(str(store), mode="r+")
-    return {name: array.async_array for name, array in group.arrays()}
+    return {name: array.async_array.with_config({"write_empty_chunks": True}) for name, array in group.arrays()}
 
 
 def _write_batch(arrays, batch, start, stop, on_batch=None):
     """Store one batch's drops (with their checksum): only the sample range they used, then
     their completed flags; then hand the batch to ``on_batch``.
 
-    Every variable's region is written in one call of Zarr's event loop, concurrently: one
-    call per variable (as xarray's region writes make) waited on that loop once each, which,
-    with the kernel's threads on every core, cost more than the writing itself here."""
+    Every region is written in one call of Zarr's event loop, concurrently: one call per
+    variable (as xarray's region writes make) waited on that loop once each, which, with
+    the kernel's threads on every core, cost more than the writing itself here. A history
+    is written a chunk at a time, each handed over whole: Zarr encodes such a chunk as it
+    is given, but copies each chunk of a larger region into a new chunk of NaN first."""
     import asyncio
 
     from zarr.core.sync import sync
 
     used = min(-(-int(batch.n_samples.max()) // HISTORY_CHUNK) * HISTORY_CHUNK, batch.sizes["sample"])
-    regions = {name: ((slice(start, stop),) if variable.dims == ("drop_id",) else (slice(start, stop), slice(0, used)),
-                      np.ascontiguousarray(variable.values if variable.dims == ("drop_id",) else variable.values[:, :used]))
-               for name, variable in batch.data_vars.items()}
+    regions = []
+    for name, variable in batch.data_vars.items():
+        if variable.dims == ("drop_id",):
+            regions.append((name, (slice(start, stop),), np.ascontiguousarray(variable.values)))
+            continue
+        for first in range(0, used, HISTORY_CHUNK):
+            samples = slice(first, min(first + HISTORY_CHUNK, used))
+            regions.append((name, (slice(start, stop), samples), np.ascontiguousarray(variable.values[:, samples])))
 
-    async def write(names):
-        await asyncio.gather(*(arrays[name].setitem(*regions[name]) for name in names))
+    async def write(regions):
+        await asyncio.gather(*(arrays[name].setitem(where, values) for name, where, values in regions))
 
-    sync(write(list(regions)))
+    sync(write(regions))
     # Marked complete only once its data are on disk: resume trusts this flag.
-    regions["completed"] = ((slice(start, stop),), np.ones(stop - start, dtype=bool))
-    sync(write(["completed"]))
+    sync(write([("completed", (slice(start, stop),), np.ones(stop - start, dtype=bool))]))
     if on_batch is not None:
         on_batch(batch)
 
