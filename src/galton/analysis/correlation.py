@@ -116,8 +116,12 @@ def _origin_means(values, lengths, products, msd, out, rows):
             out[rows[s], lag] = total / origins
 
 
-def ensemble_mean(per_series_values):
+def ensemble_mean(per_series_values, from_release=False):
     """Mean over series at each lag, of the series that reach it; also their count.
+
+    With ``from_release``, of each series' squared displacement from its first sample,
+    (a(t) - a(0))², computed as it is read (the ensemble MSD from release, without an
+    array of it: 125 MB for a run's 1500 histories).
 
     Returns
     -------
@@ -126,29 +130,40 @@ def ensemble_mean(per_series_values):
         Standard error of that mean across series (NaN where fewer than 2 series).
     count : ndarray of int, shape (max_lag,)
     """
-    values = np.asarray(per_series_values, dtype=float)  # a view of rows, as it is: no copy
+    values = np.asarray(per_series_values)  # a view of rows, as it is: no copy
+    if values.dtype.kind != "f":
+        values = values.astype(float)
     mean, stderr, count = np.empty(values.shape[1]), np.empty(values.shape[1]), np.zeros(values.shape[1], np.int64)
-    _column_statistics(values, mean, stderr, count)
+    _column_statistics(values, from_release, mean, stderr, count)
     return mean, stderr, count
 
 
+@njit(cache=True, inline="always")
+def _entry(values, s, j, from_release):
+    if from_release:
+        return (np.float64(values[s, j]) - np.float64(values[s, 0])) ** 2
+    return np.float64(values[s, j])
+
+
 @njit(cache=True)
-def _column_statistics(values, mean, stderr, count):
+def _column_statistics(values, from_release, mean, stderr, count):
     """Per column, over its finite entries: the mean and the standard error of the mean (two
     passes, row by row, so that the large array is read in memory order)."""
     total = np.zeros(values.shape[1])
     for s in range(values.shape[0]):
         for j in range(values.shape[1]):
-            if np.isfinite(values[s, j]):
-                total[j] += values[s, j]
+            value = _entry(values, s, j, from_release)
+            if np.isfinite(value):
+                total[j] += value
                 count[j] += 1
     for j in range(values.shape[1]):
         mean[j] = total[j] / count[j] if count[j] > 0 else np.nan
     squares = np.zeros(values.shape[1])
     for s in range(values.shape[0]):
         for j in range(values.shape[1]):
-            if np.isfinite(values[s, j]):
-                squares[j] += (values[s, j] - mean[j]) ** 2
+            value = _entry(values, s, j, from_release)
+            if np.isfinite(value):
+                squares[j] += (value - mean[j]) ** 2
     for j in range(values.shape[1]):
         stderr[j] = np.sqrt(squares[j] / (count[j] - 1) / count[j]) if count[j] > 1 else np.nan
 

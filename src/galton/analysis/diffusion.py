@@ -259,22 +259,19 @@ def ergodicity(positions, dt=1.0, fit_window=None, convention="standard", seed=0
     """
     if time_averaged is None:
         time_averaged = msd_diffusion(positions, dt, fit_window, convention, seed=seed)
-    values, _ = as_padded(positions)
-    values = values[:, : len(time_averaged.lag)]
-    squared = (values - values[:, :1]) ** 2
-    alive = np.sum(np.isfinite(squared), axis=0)
-    ensemble = np.full(squared.shape[1], np.nan)
-    ensemble_stderr = np.full(squared.shape[1], np.nan)
-    some = alive > 1  # lags that one trajectory alone reaches have no spread to report
-    ensemble[some] = np.nanmean(squared[:, some], axis=0)
-    ensemble_stderr[some] = np.nanstd(squared[:, some], axis=0, ddof=1) / np.sqrt(alive[some])
-    lag = time_averaged.lag
+    values = positions[:, : len(time_averaged.lag)] if isinstance(positions, np.ndarray) and positions.ndim == 2 \
+        else as_padded(positions)[0][:, : len(time_averaged.lag)]  # float32 histories stay so: read as float64
+    ensemble, ensemble_stderr, alive = ensemble_mean(values, from_release=True)
+    ensemble[alive < 2] = np.nan  # lags that one trajectory alone reaches have no spread to report
+    lag = time_averaged.lag[: values.shape[1]]
     window = (lag >= time_averaged.fit_window[0]) & (lag <= time_averaged.fit_window[1]) & (alive > 1)
     if window.sum() < 2:
         raise ValueError("the ensemble MSD has fewer than two lags in the fit window")
     msd_factor, _ = _factors(convention)
     slope = np.polyfit(lag[window], ensemble[window], 1)[0]
-    slopes = _bootstrap_slopes(squared[:, window], lag[window], seed)
+    columns = np.flatnonzero(window)
+    squared = (values[:, columns].astype(float) - values[:, :1]) ** 2
+    slopes = _bootstrap_slopes(squared, lag[window], seed)
     d_ensemble = slope / msd_factor
     d_ensemble_stderr = float(np.std(slopes, ddof=1) / msd_factor)
     ratio = time_averaged.diffusion / d_ensemble

@@ -133,15 +133,15 @@ def _one_height(config, model, drops, seed, multiple):
     def spread(x, t=None, axis=-1):
         variance = np.var(x, ddof=1, axis=axis)
         per = board.rows if t is None else np.mean(t, axis=axis)
-        return np.sqrt(variance), variance / height, variance / (2 * per)
+        return np.stack([np.sqrt(variance), variance / height, variance / (2 * per)])
 
     point = spread(displacement, time)
     samples = (displacement,) if time is None else (displacement, time)
-    intervals = []
-    for index in range(3):
-        boot = stats.bootstrap(samples, lambda *a, axis=-1: spread(*a, axis=axis)[index], paired=True,
-                               n_resamples=BOOTSTRAP, method="percentile", random_state=rng, vectorized=True)
-        intervals.append((float(boot.confidence_interval.low), float(boot.confidence_interval.high)))
+    # The three from the same resamples, a hundred at a time: all at once, 10 000 drops'
+    # resamples were 160 MB of new arrays each time (0.55 s for three, against 0.13 s).
+    boot = stats.bootstrap(samples, spread, paired=True, n_resamples=BOOTSTRAP, method="percentile",
+                           random_state=rng, vectorized=True, batch=100)
+    intervals = list(zip(boot.confidence_interval.low.tolist(), boot.confidence_interval.high.tolist()))
     return {"multiple": multiple, "rows": board.rows, "height_m": height, "width_m": board.width,
             "drops": int(len(displacement)), "drops_touching_walls": walls,
             **{name: float(value) for name, value in zip(("exit_std", "sigma2_per_height", "diffusion"), point)},
