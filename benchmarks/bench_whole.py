@@ -8,7 +8,9 @@ The previous release runs from a temporary git worktree of ``--previous`` with t
 environment's libraries (``PYTHONPATH`` ahead of the editable install). Prints a Markdown
 table: best of ``--repeat`` runs, and the target of issue 20 (2 x simulation + 1.5 s).
 
-Run by hand: ``python benchmarks/bench_whole.py [--previous REV] [--repeat N] [--only NAME]``.
+Run by hand: ``python benchmarks/bench_whole.py [--previous REV] [--repeat N] [--only NAME]``
+(``--only study`` for the reference study, whose simulation time is its four DEM
+ensembles' kernel time).
 """
 
 import argparse
@@ -24,18 +26,22 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: name -> (arguments, whether it writes a run with a recorded simulation time)
+#: name -> (arguments, where its recorded simulation time is: "run", "study" or None)
 COMMANDS = {
-    "galton --help": (["--help"], False),
-    "galton run --help": (["run", "--help"], False),
-    "galton run (njit-90, 1500 drops)": (["run", "--no-progress"], True),
-    "galton run --preset njit-70 --drops 300": (["run", "--preset", "njit-70", "--drops", "300", "--no-progress"], True),
-    "galton map --drops 1000000": (["map", "--drops", "1000000"], True),
+    "galton --help": (["--help"], None),
+    "galton run --help": (["run", "--help"], None),
+    "galton run (njit-90, 1500 drops)": (["run", "--no-progress"], "run"),
+    "galton run --preset njit-70 --drops 300": (["run", "--preset", "njit-70", "--drops", "300", "--no-progress"], "run"),
+    "galton map --drops 1000000": (["map", "--drops", "1000000"], "run"),
+    "galton study reference": (["study", "reference"], "study"),
 }
+#: Commands run only when ``--only`` names them (the study takes minutes a run).
+LONG = ("galton study reference",)
 
 
 def run_once(source, arguments, writes, scratch):
-    """(whole wall time, recorded simulation time or None) of one command in a fresh process."""
+    """(whole wall time, recorded simulation time or None) of one command in a fresh process.
+    A study's simulation time is its DEM ensembles' kernel time (their ``wall_time_s``)."""
     out = Path(scratch) / "out"
     shutil.rmtree(out, ignore_errors=True)
     env = {**os.environ, "PYTHONPATH": str(source)}
@@ -43,18 +49,22 @@ def run_once(source, arguments, writes, scratch):
     started = time.perf_counter()
     subprocess.run(command, env=env, check=True, capture_output=True, text=True)
     whole = time.perf_counter() - started
-    simulation = json.loads((out / "summary.json").read_text())["wall_time_s"] if writes else None
-    return whole, simulation
+    if writes == "run":
+        return whole, json.loads((out / "summary.json").read_text())["wall_time_s"]
+    if writes == "study":
+        return whole, sum(json.loads(path.read_text())["wall_time_s"] for path in out.glob("dem-*/summary.json"))
+    return whole, None
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--previous", default="bb3a435", help="git revision of the previous release (default 0.4.0)")
     parser.add_argument("--repeat", type=int, default=2, help="timed runs per command and version (best kept)")
-    parser.add_argument("--only", action="append", help="run only the commands whose name contains this")
+    parser.add_argument("--only", action="append", help="run only the commands whose name contains this "
+                        "(the reference study runs only when named)")
     args = parser.parse_args()
     chosen = {name: spec for name, spec in COMMANDS.items()
-              if not args.only or any(part in name for part in args.only)}
+              if (any(part in name for part in args.only) if args.only else name not in LONG)}
     with tempfile.TemporaryDirectory(prefix="galton-bench-") as scratch:
         previous = Path(scratch) / "previous"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(previous), args.previous],

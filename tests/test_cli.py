@@ -433,3 +433,26 @@ def test_drops_trapped_against_a_wall_are_counted_and_said(tmp_path):
     assert where["at_wall"] > 0 and sum(where.values()) == summary["drops"] - summary["exited"]
     assert f"{where['at_wall']} at wall" in text.splitlines()[-1]
     assert "still on the board at the 4 s limit" in text.splitlines()[-1]
+
+
+@pytest.mark.parametrize("given", [None, "1"])
+def test_the_command_sets_its_process_defaults_and_keeps_the_users(given):
+    # NumPy without huge-page requests, one OpenBLAS thread and a collector every 10 000
+    # objects, set before NumPy loads; a user's own NUMPY_MADVISE_HUGEPAGE wins.
+    import os
+
+    probe = ("import sys, galton.cli, galton.__main__ as entry\n"
+             "def report(argv):\n"
+             "    import gc, os\n"
+             "    from numpy._core.multiarray import _get_madvise_hugepage\n"
+             "    print(_get_madvise_hugepage(), os.environ['OPENBLAS_NUM_THREADS'], gc.get_threshold()[0])\n"
+             "    return 0\n"
+             "galton.cli.main = report\n"
+             "sys.exit(entry.main([]))\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMPY_MADVISE_HUGEPAGE", "OPENBLAS_NUM_THREADS")}
+    if given:
+        env["NUMPY_MADVISE_HUGEPAGE"] = given
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    huge, threads, threshold = done.stdout.split()
+    assert huge == ("True" if given else "False") and threads == "1" and threshold == "10000"

@@ -33,6 +33,13 @@ def main(argv=None):
     # OpenBLAS's threads spin between calls on the cores the kernels use, for matrices of a
     # few hundred numbers at most here; one thread, as Dask's nanny gives its workers.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    # The runs' large arrays (a batch's histories, the lag functions: 100-250 MB) are
+    # written once and soon freed. NumPy asks the kernel to back them with huge pages; where
+    # its policy for such requests is to compact memory first (THP defrag "madvise", many
+    # distributions' default), each first touch waits on that: here it never yields a huge
+    # page, and a 108 MB array took 0.24 s to fill against 0.04 s, the lag functions of
+    # 1500 drops 1.9 s against 1.3 s. Set NUMPY_MADVISE_HUGEPAGE=1 to ask for them.
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     try:
         from .cli import main as command
     except KeyboardInterrupt:
