@@ -377,9 +377,9 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         board the ball spends most of its stepped time so; a vertical board never presses
         on a plate, and nothing changes there.
     history : ndarray, shape (9, max_samples), float32
-        A row per variable of :data:`galton.state.STATE` (each stored as one array: no
-        copy between the kernel and the store), filled with the state at t = 0, s dt,
-        2 s dt, ... up to the end of the drop, NaN after it.
+        A row per variable of :data:`galton.state.STATE` (so a stored variable's chunk is
+        copied out of it row by row), filled with the state at t = 0, s dt, 2 s dt, ... up
+        to the end of the drop, NaN after it.
     contacts : ndarray, shape (6, 5)
         Scratch: each contact slot's history (:data:`CONTACT_COLUMNS`).
     final : ndarray, shape (9,)
@@ -552,9 +552,10 @@ def simulate_drops(initial, geometry, material, surface, dt, steps_per_sample, m
                    hybrid, slide, history, final_state, steps, samples, pin_contacts, wall_contacts, exited):
     """Run drops ``initial[i]`` in parallel; each fills row i of every output array.
 
-    Outputs: ``history`` (n, 9, max_samples) float32 (a row per variable of :data:`galton.state.STATE`); ``final_state`` (n, 9); ``steps``,
-    ``samples``, ``pin_contacts``, ``wall_contacts`` (n,) int64; ``exited`` (n,) bool. A drop's result depends on
-    its initial state alone, never on the thread or the batch that ran it.
+    Outputs: ``history`` (n, 9, max_samples) float32 (a row per variable of
+    :data:`galton.state.STATE`); ``final_state`` (n, 9); ``steps``, ``samples``,
+    ``pin_contacts``, ``wall_contacts`` (n,) int64; ``exited`` (n,) bool. A drop's result
+    depends on its initial state alone, never on the thread or the batch that ran it.
     """
     for i in prange(initial.shape[0]):
         contacts = np.empty((N_SLOTS, N_COLUMNS))
