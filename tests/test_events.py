@@ -127,3 +127,45 @@ def test_a_zero_gap_that_opens_or_stays_is_no_contact():
     assert first_crossing(-1e-9, 1.0, 0.0) == 0.0  # overlapping
     assert first_crossing(0.0, 0.0, 0.0) == np.inf  # resting with no force across: never
     assert first_crossing(0.0, 1.0, -9.8) == pytest.approx(2 * 1.0 / 9.8)  # leaving: back when it lands
+
+
+@pytest.mark.parametrize("preset, pins", [("njit-90", {}), ("njit-70", {}),
+                                          ("njit-70", {"board.pin_shape": "sphere", "board.pin_z": "1/16 in"}),
+                                          ("njit-70", {"board.wall_pins": True, "board.width": "3 cm"})])
+def test_an_imminent_contact_skips_only_searches_that_would_find_no_step_to_jump(preset, pins):
+    # Flights starting just clear of a pin, a plate or a wall: wherever the kernel's test says
+    # the contact comes within 1.9 steps, the exact search finds it before two whole steps
+    # (so the search it skips would have jumped nothing), and a fine search agrees.
+    from galton.dem.kernel import IMMINENT_STEPS, board_scalars, contact_within
+
+    config = galton.load_config(preset, {"board.rows": 12, "board.width": "4 cm", **pins})
+    board, dt = config.board, config.dem.time_step
+    geometry, _, _, exit_y = kernel_arguments(board, config.dem)
+    scalars = board_scalars(geometry)
+    gravity = board.gravity()
+    radius = 0.5 * board.particle_diameter
+    pins_at = board.pin_positions()[:, 1:]
+    rng = np.random.default_rng(5)
+    imminent = 0
+    speed = 0.3  # m/s at most in the plane, a tenth of it across the plates
+    for _ in range(4000):
+        clear = rng.uniform(0, 3 * dt) * speed  # up to three steps of travel from the contact (m)
+        if rng.random() < 0.7:  # beside a pin
+            pin = pins_at[rng.integers(len(pins_at))]
+            angle = rng.uniform(0, 2 * np.pi)
+            z = board.pin_z if board.pin_shape == "sphere" else rng.uniform(radius, board.plate_gap - radius)
+            position = [pin[0] + (board.contact_distance + clear) * np.cos(angle),
+                        pin[1] + (board.contact_distance + clear) * np.sin(angle), z]
+        elif rng.random() < 0.5:  # above the back plate
+            position = [rng.uniform(radius, board.width - radius), -rng.uniform(0, board.height), radius + clear]
+        else:  # beside the left wall
+            position = [radius + clear, -rng.uniform(0, board.height), rng.uniform(radius, board.plate_gap - radius)]
+        state = np.concatenate([position, rng.uniform(-speed, speed, 3) * [1, 1, 0.1]])
+        if _touching_at(state, gravity, board, exit_y, 0.0):
+            continue
+        found = next_contact_time(state, geometry, gravity, exit_y, 1.0, 0.01 * dt)
+        if contact_within(IMMINENT_STEPS * dt, *state, *gravity, scalars, exit_y):
+            imminent += 1
+            assert found < 2 * dt and int(found / dt) - 1 <= 0
+            assert _touching_at(state, gravity, board, exit_y, IMMINENT_STEPS * dt)
+    assert imminent > 40  # hundreds on cylinders, 64 on spherical pins

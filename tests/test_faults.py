@@ -217,3 +217,26 @@ def test_a_kill_in_the_middle_of_the_simulation_loses_no_finished_drop(tmp_path)
     _, err = final.communicate(timeout=600)
     assert final.returncode == 0, err
     assert compare_ensembles(load_ensemble(whole / "ensemble.zarr"), load_ensemble(cut / "ensemble.zarr")) == {}
+
+
+def test_after_a_ctrl_c_the_finalizers_of_objects_it_cut_short_print_nothing():
+    # An asyncio loop that a Ctrl-C cuts inside its __init__ fails as it is freed; such an
+    # object's complaint after the interrupt is not printed, one before it still is.
+    probe = ("import os, signal, sys, time, galton.cli, galton.__main__ as entry\n"
+             "class HalfMade:\n"
+             "    def __del__(self):\n"
+             "        raise AttributeError('half made')\n"
+             "def command(argv):\n"
+             "    HalfMade()\n"
+             "    try:\n"
+             "        os.kill(os.getpid(), signal.SIGINT)\n"
+             "        time.sleep(5)\n"
+             "    except KeyboardInterrupt:\n"
+             "        HalfMade()\n"
+             "        return entry.INTERRUPTED\n"
+             "galton.cli.main = command\n"
+             "sys.exit(entry.main([]))\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120,
+                          preexec_fn=_default_sigint)
+    assert done.returncode == 130
+    assert done.stderr.count("half made") == 1, done.stderr

@@ -11,13 +11,26 @@ import sys
 INTERRUPTED = 130
 
 
+#: Holds True once a Ctrl-C has arrived.
+_interrupted = []
+
+
+def _on_sigint(signum, frame):
+    """SIGINT's handler: Python's own (a KeyboardInterrupt), remembering that it came."""
+    _interrupted.append(True)
+    signal.default_int_handler(signum, frame)
+
+
 def _deliver_keyboard_interrupts(unraisable):
     """``sys.unraisablehook``: a Ctrl-C that lands in a callback Python cannot raise from
     (importlib's module-lock cleanup, while a module loads) would be printed with a
-    traceback and then lost, and the command would run on; hand it to the main thread."""
+    traceback and then lost, and the command would run on; hand it to the main thread.
+    After a Ctrl-C, an object it cut short while being made may fail as it is freed (an
+    asyncio event loop interrupted in its ``__init__`` has no table of signal handlers to
+    close): that is said by the command's one line, not by a traceback."""
     if isinstance(unraisable.exc_value, KeyboardInterrupt):
         _thread.interrupt_main()
-    else:
+    elif not _interrupted:
         sys.__unraisablehook__(unraisable)
 
 
@@ -25,6 +38,8 @@ def main(argv=None):
     """Run the ``galton`` command (see :func:`galton.cli.main`), then end the process with its
     exit status."""
     sys.unraisablehook = _deliver_keyboard_interrupts
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not where it is ignored
+        signal.signal(signal.SIGINT, _on_sigint)
     # The libraries' imports make a million objects that live as long as the process: with
     # Python's default threshold (a collection every 700 new objects) the collector went
     # through them again and again: 0.33 s of `galton map`'s 3.3 s here and 0.47 s of `galton

@@ -219,6 +219,70 @@ def board_scalars(geometry):
 
 
 @njit(cache=True, inline="always")
+def _row_pin(row, across, x, z, dy, board):
+    """The pin of row ``row`` (within the board's rows) nearest the sphere at (x, z) (m),
+    ``across`` = (x - centre_x) / pitch and ``dy`` its height above the row's line (m): a
+    lattice pin, a half pin on a wall, or none. Returns (candidate, lattice, k, dx, dz,
+    distance2): whether there is one, whether it is of the lattice, its index k (a float;
+    k_low - 1 and k_high + 1 for the walls' half pins), the offsets from its axis (m) and
+    the squared distance to it (m²)."""
+    (row_spacing, pitch, row_offset, rows, centre_x, width, plate_gap, radius, reach, k_low_even, k_high_even,
+     k_low_odd, k_high_odd, spherical, pin_z, left_wall_pins, right_wall_pins, inverse_spacing, inverse_pitch,
+     reach2) = board
+    slot = row & 1
+    shift = slot * row_offset
+    k = math.floor(across - shift + 0.5)  # nearest pin of the row, as a float
+    k_low, k_high = (k_low_odd, k_high_odd) if slot else (k_low_even, k_high_even)
+    candidate, lattice, pin_x = True, True, 0.0
+    if k_low <= k <= k_high:
+        pin_x = centre_x + (k + shift) * pitch
+    elif k < k_low and (left_wall_pins >> slot) & 1:  # the half pin on the left wall
+        pin_x, k, lattice = 0.0, k_low - 1.0, False
+    elif k > k_high and (right_wall_pins >> slot) & 1:
+        pin_x, k, lattice = width, k_high + 1.0, False
+    else:
+        candidate = False
+    dx = x - pin_x
+    dz = z - pin_z if spherical else 0.0
+    return candidate, lattice, k, dx, dz, dx * dx + dy * dy + dz * dz
+
+
+#: A free flight whose parabola is in contact (or past the exit line) this many steps on
+#: starts no event search: its contact comes before two whole steps, so the search would
+#: find no step to jump (half of them did on njit-90: a quarter of the kernel's time).
+IMMINENT_STEPS = 1.9
+#: The depth (m) by which that contact must be certain, far above rounding: the test never
+#: skips a search that would have jumped.
+IMMINENT_DEPTH = 1e-12
+
+
+@njit(cache=True, inline="always")
+def contact_within(t, x, y, z, vx, vy, vz, ax, ay, az, board, exit_y):
+    """Whether the sphere's free flight from (x, y, z) (m) at (vx, vy, vz) (m/s) under
+    (ax, ay, az) (m/s²), in contact with nothing now, is surely in contact with a pin, a
+    plate or a side wall, or below ``exit_y`` (m), at time ``t`` (s): then the first event
+    of :func:`galton.dem.events.next_contact_time` comes before ``t``."""
+    (row_spacing, pitch, row_offset, rows, centre_x, width, plate_gap, radius, reach, k_low_even, k_high_even,
+     k_low_odd, k_high_odd, spherical, pin_z, left_wall_pins, right_wall_pins, inverse_spacing, inverse_pitch,
+     reach2) = board
+    px = x + t * (vx + 0.5 * ax * t)
+    py = y + t * (vy + 0.5 * ay * t)
+    pz = z + t * (vz + 0.5 * az * t)
+    depth = IMMINENT_DEPTH
+    if (pz - radius < -depth or pz + radius - plate_gap > depth or px - radius < -depth
+            or px + radius - width > depth or py - exit_y < -depth):
+        return True
+    above = int(math.floor(-py * inverse_spacing))
+    across = (px - centre_x) * inverse_pitch
+    for row in range(above, above + 2):
+        if 0 <= row < rows:
+            candidate, lattice, k, dx, dz, distance2 = _row_pin(row, across, px, pz, py + row * row_spacing, board)
+            if candidate and distance2 < (reach - depth) ** 2:
+                return True
+    return False
+
+
+@njit(cache=True, inline="always")
 def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, surface, inertia,
                    dt, contacts, base=0):
     """Gravity plus the forces and torques of every pin, plate and side wall the sphere
@@ -268,22 +332,8 @@ def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y,
         row_nearest2 = math.inf  # no pins above the first row or below the last
         if 0 <= row < rows:
             row_nearest2 = dy * dy  # no pin of this row can be nearer than its line
-            shift = slot * row_offset
-            k = math.floor(across - shift + 0.5)  # nearest pin of the row, as a float
-            k_low, k_high = (k_low_odd, k_high_odd) if slot else (k_low_even, k_high_even)
-            candidate, lattice = True, True
-            if k_low <= k <= k_high:
-                pin_x = centre_x + (k + shift) * pitch
-            elif k < k_low and (left_wall_pins >> slot) & 1:  # the half pin on the left wall
-                pin_x, k, lattice = 0.0, k_low - 1.0, False
-            elif k > k_high and (right_wall_pins >> slot) & 1:
-                pin_x, k, lattice = width, k_high + 1.0, False
-            else:
-                candidate = False
+            candidate, lattice, k, dx, dz, distance2 = _row_pin(row, across, x, z, dy, board)
             if candidate:
-                dx = x - pin_x
-                dz = z - pin_z if spherical else 0.0
-                distance2 = dx * dx + dy * dy + dz * dz
                 if lattice:  # the row's nearest pin (a wall pin need not be: keep the row line)
                     row_nearest2 = distance2
                 if distance2 < reach2:
@@ -468,7 +518,8 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                                             half_over_inertia)
         step += 1
         until_sample -= 1
-        if hybrid and not in_contact and step < max_steps:
+        if hybrid and not in_contact and step < max_steps and not contact_within(
+                IMMINENT_STEPS * dt, x, y, z, vx, vy, vz, material[3], material[4], material[5], board, exit_y):
             free_time = next_contact_time((x, y, z, vx, vy, vz), geometry, (material[3], material[4], material[5]),
                                           exit_y, (max_steps - step) * dt, 0.01 * dt)
             jump = int(free_time / dt) - 1  # whole steps that surely end before the contact

@@ -249,7 +249,8 @@ class _Interrupt:
         return self
 
     def _handle(self, signum, frame):
-        if self.requested:
+        if self.requested:  # the handler the run replaced raises it (and may note it)
+            (self._previous if callable(self._previous) else signal.default_int_handler)(signum, frame)
             raise KeyboardInterrupt
         self.requested = True
 
