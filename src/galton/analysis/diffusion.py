@@ -259,8 +259,9 @@ def ergodicity(positions, dt=1.0, fit_window=None, convention="standard", seed=0
     """
     if time_averaged is None:
         time_averaged = msd_diffusion(positions, dt, fit_window, convention, seed=seed)
-    values = positions[:, : len(time_averaged.lag)] if isinstance(positions, np.ndarray) and positions.ndim == 2 \
-        else as_padded(positions)[0][:, : len(time_averaged.lag)]  # float32 histories stay so: read as float64
+    if not (isinstance(positions, np.ndarray) and positions.ndim == 2):
+        positions = as_padded(positions)[0]
+    values = positions[:, : len(time_averaged.lag)]  # float32 histories stay so: read as float64
     ensemble, ensemble_stderr, alive = ensemble_mean(values, from_release=True)
     ensemble[alive < 2] = np.nan  # lags that one trajectory alone reaches have no spread to report
     lag = time_averaged.lag[: values.shape[1]]

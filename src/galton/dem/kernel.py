@@ -249,7 +249,8 @@ def _row_pin(row, across, x, z, dy, board):
 
 #: A free flight whose parabola is in contact (or past the exit line) this many steps on
 #: starts no event search: its contact comes before two whole steps, so the search would
-#: find no step to jump (half of them did on njit-90: a quarter of the kernel's time).
+#: find no step to jump (so did half of njit-90's searches, which took a quarter of its
+#: kernel's time).
 IMMINENT_STEPS = 1.9
 #: The depth (m) by which that contact must be certain, far above rounding: the test never
 #: skips a search that would have jumped.
