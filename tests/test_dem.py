@@ -403,26 +403,30 @@ def _slid_and_stepped(params, board, start, duration=0.04):
 
 
 @pytest.mark.parametrize("preset", ["njit-70", "njit-70-reference"])
-@pytest.mark.parametrize("normal", ["oscillating", "hopping"])
-def test_a_slide_on_the_back_plate_in_substeps_follows_the_stepped_slide(preset, normal):
+@pytest.mark.parametrize("normal, landing, duration", [("oscillating", 0.0, 0.04), ("hopping", 1e-3, 0.04),
+                                                       ("hopping", 1e-2, 0.08)])
+def test_a_slide_on_the_back_plate_in_substeps_follows_the_stepped_slide(preset, normal, landing, duration):
     # Thrown sideways and spinning, so that the slip turns under friction and gravity, and
-    # oscillating along the normal, or landing at 1 mm/s to hop along the plate in bounces
-    # that die out (collapsed once they would within 2 ms): 40 ms of Coulomb sliding in
-    # substeps (mean normal force, friction along the slip at each substep's middle)
-    # against 16 080 steps of the contact.
+    # oscillating along the normal, or landing to hop along the plate in bounces that die
+    # out: at 1 mm/s collapsed at once, at 1 cm/s stepped until they are low enough
+    # (COLLAPSE_SHIFT), then collapsed; the stepped ball's hops last about 60 ms at e = 0.9,
+    # so that one is compared at 80 ms, once they have died out too. 40 ms of Coulomb
+    # sliding in substeps (mean normal force, friction along the slip at each substep's
+    # middle) against 16 080 steps of the contact.
     config = galton.load_config(preset)
     start = _on_the_back_plate(config.dem, config.board, (0.2, 0.05), (30.0, -40.0, 10.0), overlap=1.5)
     if normal == "hopping":
-        start[0, 2], start[0, 5] = 0.5 * config.board.particle_diameter + 1e-9, -1e-3
-    slid, stepped = _slid_and_stepped(config.dem, config.board, start)
+        start[0, 2], start[0, 5] = 0.5 * config.board.particle_diameter + 1e-9, -landing
+    slid, stepped = _slid_and_stepped(config.dem, config.board, start, duration)
     travel = np.hypot(*(stepped["final_state"][0, :2] - start[0, :2]))
     assert travel > 0.008
-    assert np.abs(slid["final_state"][0, :2] - stepped["final_state"][0, :2]).max() < 1e-7
+    assert np.abs(slid["final_state"][0, :2] - stepped["final_state"][0, :2]).max() < 1e-7 * duration / 0.04
     assert np.abs(slid["final_state"][0, 3:5] - stepped["final_state"][0, 3:5]).max() < 2e-5  # of 0.3 m/s
     assert np.abs(slid["final_state"][0, 6:9] - stepped["final_state"][0, 6:9]).max() < 3e-2  # of 50 rad/s
     # substeps hold the normal oscillation's phase: v_z repeats between samples, unlike the steps
+    # (from 1 cm/s, at e = 0.9, the first 42 ms are hops, stepped)
     held = lambda run: (np.diff(run["history"][0, :, 5]) == 0).mean()
-    assert held(slid) > 0.8 and held(stepped) < 0.1
+    assert held(slid) > (0.8 if landing < 5e-3 else 0.45) and held(stepped) < 0.1
     if normal == "hopping":  # collapsed: at rest on the loading spring
         weight = -config.dem.mass * config.board.gravity()[2]
         assert slid["final_state"][0, 2] == 0.5 * config.board.particle_diameter - weight / config.dem.stiffness

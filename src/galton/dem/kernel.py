@@ -27,13 +27,18 @@ N_COLUMNS = len(CONTACT_COLUMNS)
 LATCHING_SPRING, HERTZ_MINDLIN = 0.0, 1.0
 #: A pin's id is row * stride + k, a float (exact below 2**53).
 _PIN_ID_STRIDE = float(1 << 32)
-#: The longest substep of a slide on the back plate, in steps: 80 µs at the default dt,
-#: short next to the 1 ms the sliding velocity takes to change by 1 cm/s.
-SLIDE_STEPS = 32
-#: Hops along the back plate whose bounces would die out within this time (s) are collapsed
-#: into a slide at once: heights below 20 nm (e = 0.9; 0.7 µm at e = 0.6), of no consequence
-#: for pins that stand across the plate, and friction's impulse kept (see :func:`simulate_drop`).
-COLLAPSE_TIME = 2e-3
+#: The longest substep of a slide on the back plate, in steps: 320 µs at the default dt.
+#: The midpoint rule is exact for a slip that keeps its direction and :data:`SLIDE_TURN`
+#: bounds its turn, so the length matters little: a 40 ms slide differs from the stepped
+#: one by the same 1-4 x 10⁻⁸ m at 32, 64 and 128 steps, and by up to 7.5 x 10⁻⁸ m at 256.
+SLIDE_STEPS = 128
+#: Hops along the back plate are collapsed into a slide at once (see :func:`simulate_drop`)
+#: where their bounces, left to die out, would matter by less than this (m): they would rise
+#: no higher, and the impulse μ m v_z that friction takes from them, given at once, would have
+#: moved the ball along the plate by no more over their duration had they given it. 5 µm,
+#: 0.1 % of the gap between two pins of a row: hops landing below 3.0 mm/s at e = 0.9 and
+#: μ = 0.092 (njit-70), 1.3 mm/s at μ = 0.49, 3.3 mm/s at e = 0.6 and μ = 0.3.
+COLLAPSE_SHIFT = 5e-6
 #: The most the slip may turn in one substep (rad): the substep's friction is taken along
 #: the slip at its middle, so this bounds that error.
 SLIDE_TURN = 0.05
@@ -171,7 +176,7 @@ def _slides(contacts, z, vz, vx, vy, wx, wy, radius, mass, k1, plate, weight_z, 
     and its normal force averages the weight; and the contact point slips fast enough that
     the tangential spring sits at the Coulomb limit after every step, whatever it held.
     Hops whose energy along the normal (0 at separation, J) is below ``collapse_energy``
-    would die out soon (see :data:`COLLAPSE_TIME`).
+    would matter too little to step (see :data:`COLLAPSE_SHIFT`).
 
     Returns
     -------
@@ -423,8 +428,8 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         is integrated in substeps of up to :data:`SLIDE_STEPS` steps, as Coulomb sliding
         under the mean normal force (the weight's normal part), until anything else could
         be touched within one (:func:`_contact_free_steps`) or the slip slows; the normal
-        oscillation's phase is held meanwhile. Hops along the plate that would die out
-        within :data:`COLLAPSE_TIME` are collapsed into such a slide first. On a tilted
+        oscillation's phase is held meanwhile. Hops along the plate too low and short to
+        matter (:data:`COLLAPSE_SHIFT`) are collapsed into such a slide first. On a tilted
         board the ball spends most of its stepped time so; a vertical board never presses
         on a plate, and nothing changes there.
     history : ndarray, shape (9, max_samples), float32
@@ -458,11 +463,18 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     slide_rolling = min(plate[3] * radius * radius * weight_z, inertia / dt) / inertia if plate[3] > 0.0 else 0.0
     in_plane_gravity = math.sqrt(material[3] ** 2 + material[4] ** 2)
     slip_growth = in_plane_gravity + slide_friction + slide_spin * radius  # bounds |du/dt| (but rolling)
-    # Hops along the plate that would die out within COLLAPSE_TIME: those leaving at
-    # v < T g_n (1 - e) / (2 e) (the bounces' flights, 2 v / g_n each, shrink by e).
+    # The hops collapsed (COLLAPSE_SHIFT): landing at v, the bounces rise v² / (2 g_n) and
+    # last 2 v / (g_n (1 - e)) in all (each flight, 2 v / g_n, shrinks by e), over which
+    # friction's impulse μ m v moves the ball by less than μ v times that.
     restitution = math.sqrt(k1 / plate[0])
-    collapse_speed = COLLAPSE_TIME * weight_z / mass * (1.0 - restitution) / (2.0 * restitution)
-    collapse_energy = 0.5 * mass * collapse_speed * collapse_speed if weight_z > 0.0 else 0.0
+    collapse_speed = 0.0
+    if weight_z > 0.0:
+        normal_gravity = weight_z / mass
+        collapse_speed = math.sqrt(2.0 * normal_gravity * COLLAPSE_SHIFT)
+        if sliding_friction > 0.0:
+            collapse_speed = min(collapse_speed, math.sqrt(
+                COLLAPSE_SHIFT * normal_gravity * (1.0 - restitution) / (2.0 * plate[2])))
+    collapse_energy = 0.5 * mass * collapse_speed * collapse_speed
 
     x, y, z, vx, vy, vz, wx, wy, wz = (initial[0], initial[1], initial[2], initial[3], initial[4], initial[5],
                                        initial[6], initial[7], initial[8])
