@@ -410,9 +410,9 @@ def test_a_slide_on_the_back_plate_in_substeps_follows_the_stepped_slide(preset,
     # oscillating along the normal, or landing to hop along the plate in bounces that die
     # out: at 1 mm/s collapsed at once, at 1 cm/s stepped until they are low enough
     # (COLLAPSE_SHIFT), then collapsed; the stepped ball's hops last about 60 ms at e = 0.9,
-    # so that one is compared at 80 ms, once they have died out too. 40 ms of Coulomb
-    # sliding in substeps (mean normal force, friction along the slip at each substep's
-    # middle) against 16 080 steps of the contact.
+    # so that one is compared at 80 ms, once they have died out too. 40 ms (80 ms) of
+    # Coulomb sliding in substeps (mean normal force, friction along the slip at each
+    # substep's middle) against 16 080 (32 160) steps of the contact.
     config = galton.load_config(preset)
     start = _on_the_back_plate(config.dem, config.board, (0.2, 0.05), (30.0, -40.0, 10.0), overlap=1.5)
     if normal == "hopping":
