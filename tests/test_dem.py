@@ -6,6 +6,7 @@ import dataclasses
 import numba
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 from scipy.spatial import cKDTree
 
 import galton
@@ -431,6 +432,50 @@ def test_a_slide_on_the_back_plate_in_substeps_follows_the_stepped_slide(preset,
         weight = -config.dem.mass * config.board.gravity()[2]
         assert slid["final_state"][0, 2] == 0.5 * config.board.particle_diameter - weight / config.dem.stiffness
         assert slid["final_state"][0, 5] == 0.0
+
+
+def _perched(params, board, angle):
+    """A sphere at rest on the back plate against the first row's centre pin, ``angle`` (rad)
+    off its top, pressed into the plate by its weight on the loading spring."""
+    state = np.zeros((1, 9))
+    state[0, 0] = board.centre_x + board.contact_distance * np.sin(angle)
+    state[0, 1] = board.contact_distance * np.cos(angle)
+    state[0, 2] = 0.5 * board.particle_diameter + params.mass * board.gravity()[2] / params.stiffness
+    return state
+
+
+@pytest.mark.parametrize("preset", ["njit-70", "njit-70-reference"])
+def test_a_ball_rolls_off_a_pin_on_the_plate_as_a_rigid_sphere_on_two_contacts(preset):
+    # Let go near the top of a pin, on the tilted plate: it rolls off without slipping on
+    # either contact, so ω = (-v_y, v_x, v_t) / R and its kinetic energy is (m + 2 I / R²) v² / 2:
+    # ρ θ'' = g sin θ / (1 + 2 I / (m R²)) = g sin θ / 1.8 (θ from the top, in the plate's plane),
+    # until the friction it needs passes Coulomb's limit (plate μ = 0.092: at θ ≈ 8°; 0.3: ≈ 30°).
+    # Stepped through (16 000 steps to 40 ms), and integrated in substeps while its grip is sure
+    # (ROLL_GRIP), then stepped; the two agree through the slip that follows and beyond.
+    config = galton.load_config(preset, {"dem.sample_interval": "0.1 ms"})
+    board, params = config.board, config.dem
+    start = _perched(params, board, 0.05)
+    runs = [simulate(board, params, start, time_limit=0.08, integrator=integrator)
+            for integrator in ("hybrid-sliding", "hybrid")]
+    for run in runs:  # (the stepped ball chatters on the pin: its contact may begin again)
+        assert run["pin_contacts"][0] >= 1 and run["wall_contacts"][0] == 0 and not run["exited"][0]
+    rolled, stepped = (run["history"][0].astype(float) for run in runs)
+    angle = lambda history: np.arctan2(history[:, 0] - board.centre_x, history[:, 1])
+    gravity = np.hypot(*board.gravity()[:2])
+    rho = board.contact_distance
+    times = np.arange(len(stepped)) * params.sample_interval
+    rigid = solve_ivp(lambda t, y: (y[1], gravity * np.sin(y[0]) / (1.8 * rho)), (0.0, times[400]), (0.05, 0.0),
+                      t_eval=times[:401], rtol=1e-10, atol=1e-13).y[0]
+    # 40 ms: 2.9° -> 9.2° (at 1.4 m, one contact turning the ball: 12.5°); off by up to 1.8e-5
+    # rad stepped, 7.5e-5 in substeps (a roll begins at one phase of the springs' ringing)
+    for history in (rolled, stepped):
+        assert np.abs(angle(history)[:401] - rigid).max() < 2e-4
+    assert np.hypot(*(rolled[:, :2] - stepped[:, :2]).T).max() < 3e-6  # to 80 ms, past 50°: 1.1 µm
+    # of 0.15 m/s; the springs' ringing, up to 0.2 mm/s, is held in substeps and runs on in steps
+    assert np.abs(rolled[:, 3:5] - stepped[:, 3:5]).max() < 5e-4
+    # substeps hold the plate's normal oscillation: v_z repeats between samples, unlike the steps
+    held = lambda history: (np.diff(history[:, 5]) == 0).mean()
+    assert held(rolled) > 0.05 and held(stepped) < 0.01
 
 
 def test_a_sliding_drop_is_the_same_recorded_or_not():

@@ -42,6 +42,16 @@ COLLAPSE_SHIFT = 5e-6
 #: The most the slip may turn in one substep (rad): the substep's friction is taken along
 #: the slip at its middle, so this bounds that error.
 SLIDE_TURN = 0.05
+#: A roll around a pin on the back plate (see :func:`simulate_drop`) is integrated in
+#: substeps only while the friction it needs stays below this fraction of Coulomb's limit
+#: at both contacts; beyond, it is stepped.
+ROLL_GRIP = 0.8
+#: Steps after a roll's substeps end (or could not begin) before it is tried again: its
+#: test costs a fifth of a step, and a ball sliding around a pin fails it for thousands.
+ROLL_RETRY = 16
+#: The most a substep of a roll may turn the ball about the pin (rad): its 4th-order
+#: Runge-Kutta step is then exact to ~1e-10 rad.
+ROLL_TURN = 0.02
 
 
 @njit(cache=True, inline="always")
@@ -201,6 +211,62 @@ def _slides(contacts, z, vz, vx, vy, wx, wy, radius, mass, k1, plate, weight_z, 
     min_slip = 4.4 * plate[2] * k1 * max(max_overlap, weight_z / k1) / (plate[1] * dt) if plate[1] > 0.0 else 0.0
     ux, uy = vx - radius * wy, vy + radius * wx
     return (min_slip, hops) if ux * ux + uy * uy >= min_slip * min_slip else (-1.0, False)
+
+
+@njit(cache=True, inline="always")
+def _collapse_speed2(normal_gravity, restitution, mu):
+    """The square of the fastest landing (m²/s²) whose hops on a contact pressed at
+    ``normal_gravity`` (m/s², > 0) are collapsed (:data:`COLLAPSE_SHIFT`): landing at v, the
+    bounces rise v² / (2 g_n) and last 2 v / (g_n (1 - e)) in all (each flight, 2 v / g_n,
+    shrinks by e), over which friction's impulse μ m v moves the ball by less than μ v times
+    that."""
+    speed2 = 2.0 * normal_gravity * COLLAPSE_SHIFT
+    if mu > 0.0:
+        speed2 = min(speed2, COLLAPSE_SHIFT * normal_gravity * (1.0 - restitution) / (2.0 * mu))
+    return speed2
+
+
+@njit(cache=True, inline="always")
+def _pin_of(pin, board):
+    """The pin whose id (see :func:`board_contacts`) is ``pin``: its row, its axis (x, y) (m),
+    and whether it is of the lattice (not a wall's half pin)."""
+    (row_spacing, pitch, row_offset, rows, centre_x, width, plate_gap, radius, reach, k_low_even, k_high_even,
+     k_low_odd, k_high_odd, spherical, pin_z, left_wall_pins, right_wall_pins, inverse_spacing, inverse_pitch,
+     reach2) = board
+    row = int(math.floor(pin / _PIN_ID_STRIDE + 0.5))  # k may be negative
+    k = pin - row * _PIN_ID_STRIDE
+    slot = row & 1
+    k_low, k_high = (k_low_odd, k_high_odd) if slot else (k_low_even, k_high_even)
+    lattice = k_low <= k <= k_high
+    pin_x = centre_x + (k + slot * row_offset) * pitch if lattice else (0.0 if k < k_low else width)
+    return row, pin_x, -row * row_spacing, lattice
+
+
+@njit(cache=True, inline="always")
+def _roll_rates(angle, speed, gx, gy, inverse_distance, inverse_rolling_mass):
+    """Rates (rad/s, m/s²) of a sphere rolling without slip around a pin and on the back plate
+    at ``angle`` (rad; the pin-to-centre direction (cos, sin) in the plate's plane) and
+    ``speed`` (m/s, along that direction turned +90°), under in-plane gravity (gx, gy) (m/s²):
+    gravity's tangential part over the rolling mass, 1 + 2 I / (m R²) (both contacts turn
+    the ball, so ω = (-v_y, v_x, v_t) / R)."""
+    return speed * inverse_distance, (gy * math.cos(angle) - gx * math.sin(angle)) * inverse_rolling_mass
+
+
+@njit(cache=True, inline="always")
+def _roll_forces(nx, ny, speed, acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass, distance, pin_z_force):
+    """The contact forces (N) on a sphere rolling without slip around a pin (normal (nx, ny)
+    from its axis) and on the back plate, at ``speed`` (m/s) and ``acceleration`` (m/s²)
+    along t = (-ny, nx), with the weight (gravity_x, gravity_y, gravity_z) (N).
+    ``spin_mass`` is I / R² (kg). The pin's friction along its axis, ``pin_z_force`` (N), is
+    not fixed by the motion (the two contacts hold the ball between them along z): it is the
+    spring's, held.
+
+    Returns (the pin's normal force, its friction along t, the plate's normal force, its
+    friction along t and along n)."""
+    centripetal = speed * speed / distance
+    pin_normal = -(gravity_x * nx + gravity_y * ny) - (mass + spin_mass) * centripetal - pin_z_force
+    return (pin_normal, -spin_mass * acceleration, -gravity_z - pin_z_force, -spin_mass * acceleration,
+            spin_mass * centripetal + pin_z_force)
 
 
 @njit(cache=True, inline="always")
@@ -429,7 +495,14 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         under the mean normal force (the weight's normal part), until anything else could
         be touched within one (:func:`_contact_free_steps`) or the slip slows; the normal
         oscillation's phase is held meanwhile. Hops along the plate too low and short to
-        matter (:data:`COLLAPSE_SHIFT`) are collapsed into such a slide first. On a tilted
+        matter (:data:`COLLAPSE_SHIFT`) are collapsed into such a slide first. And a roll
+        around a pin on the back plate (touching those two alone), without slip at either:
+        a motion on the circle about the pin's axis, ω = (-v_y, v_x, v_t) / R, under
+        gravity's tangential part over the rolling mass m + 2 I / R² (:func:`_roll_rates`),
+        in 4th-order Runge-Kutta substeps while the friction it needs stays within
+        :data:`ROLL_GRIP` of Coulomb's limit at both contacts (:func:`_roll_forces`) and
+        nothing else is within reach; the springs' ringing about the roll's forces, normal
+        and tangential, is held meanwhile, if it is as small as a collapsed hop. On a tilted
         board the ball spends most of its stepped time so; a vertical board never presses
         on a plate, and nothing changes there.
     history : ndarray, shape (9, max_samples), float32
@@ -463,18 +536,22 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     slide_rolling = min(plate[3] * radius * radius * weight_z, inertia / dt) / inertia if plate[3] > 0.0 else 0.0
     in_plane_gravity = math.sqrt(material[3] ** 2 + material[4] ** 2)
     slip_growth = in_plane_gravity + slide_friction + slide_spin * radius  # bounds |du/dt| (but rolling)
-    # The hops collapsed (COLLAPSE_SHIFT): landing at v, the bounces rise v² / (2 g_n) and
-    # last 2 v / (g_n (1 - e)) in all (each flight, 2 v / g_n, shrinks by e), over which
-    # friction's impulse μ m v moves the ball by less than μ v times that.
+    # The hops on the back plate that are collapsed (COLLAPSE_SHIFT).
     restitution = math.sqrt(k1 / plate[0])
-    collapse_speed = 0.0
-    if weight_z > 0.0:
-        normal_gravity = weight_z / mass
-        collapse_speed = math.sqrt(2.0 * normal_gravity * COLLAPSE_SHIFT)
-        if sliding_friction > 0.0:
-            collapse_speed = min(collapse_speed, math.sqrt(
-                COLLAPSE_SHIFT * normal_gravity * (1.0 - restitution) / (2.0 * plate[2])))
-    collapse_energy = 0.5 * mass * collapse_speed * collapse_speed
+    collapse_energy = 0.5 * mass * _collapse_speed2(weight_z / mass, restitution,
+                                                    plate[2] if plate[1] > 0.0 else 0.0) if weight_z > 0.0 else 0.0
+    # A roll's constants (see `slide` above).
+    pins = table[0]
+    pin_k2, pin_k_t, pin_mu = pins[0], pins[1], pins[2]
+    plate_k2, plate_k_t, plate_mu = plate[0], plate[1], plate[2]
+    pitch = geometry[1]
+    spin_mass = inertia / (radius * radius)
+    inverse_rolling_mass = 1.0 / (1.0 + 2.0 * spin_mass / mass)
+    tangential_mass = mass / (1.0 + mass / spin_mass)
+    pin_restitution = math.sqrt(k1 / pin_k2)
+    roll_ready = (slide and weight_z > 0.0 and math.isnan(geometry[13]) and pins[4] == LATCHING_SPRING
+                  and plate[4] == LATCHING_SPRING and pin_k_t > 0.0 and plate_k_t > 0.0 and pins[3] == 0.0
+                  and plate[3] == 0.0)
 
     x, y, z, vx, vy, vz, wx, wy, wz = (initial[0], initial[1], initial[2], initial[3], initial[4], initial[5],
                                        initial[6], initial[7], initial[8])
@@ -492,6 +569,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     fx = fy = fz = tx = ty = tz = 0.0
     first = True
     free_steps = 0
+    roll_wait = 0
     while True:
         if until_sample == 0 and samples < max_samples:
             _record(history, samples, x, y, z, vx, vy, vz, wx, wy, wz)
@@ -590,6 +668,135 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 x += 0.5 * h * (vx + end_vx)
                 y += 0.5 * h * (vy + end_vy)
                 vx, vy, wx, wy = end_vx, end_vy, end_wx, end_wy
+                step += substep
+                until_sample -= substep
+                fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = board_contacts(
+                    x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt,
+                    contacts)
+                pin_contacts += new_pins
+                wall_contacts += new_walls
+                if until_sample == 0 and samples < max_samples:
+                    _record(history, samples, x, y, z, vx, vy, vz, wx, wy, wz)
+                    samples += 1
+                    until_sample = steps_per_sample
+                if y < exit_y or step >= max_steps:
+                    break
+            roll_wait -= 1
+            rolling = (roll_wait <= 0 and roll_ready and min_slip < 0.0 and not hops
+                       and (contacts[0, 4] >= 0.0) != (contacts[1, 4] >= 0.0)
+                       and contacts[2, 0] > 0.0 and contacts[3, 0] == 0.0 and contacts[4, 0] == 0.0
+                       and contacts[5, 0] == 0.0 and step % steps_per_sample != 0)
+            if rolling:
+                pin_slot = 0 if contacts[0, 4] >= 0.0 else 1
+                pin_row, pin_x, pin_y, rolling = _pin_of(contacts[pin_slot, 4], board)  # a lattice pin: its
+                # neighbours in the row are a pitch away
+                roll_wait = ROLL_RETRY
+            while rolling:
+                # The state as a roll without slip (speed along t) and what rings about it, held.
+                dx, dy = x - pin_x, y - pin_y
+                distance = math.sqrt(dx * dx + dy * dy)
+                inverse_distance = 1.0 / distance
+                nx, ny = dx * inverse_distance, dy * inverse_distance
+                tan_x, tan_y = -ny, nx
+                speed = vx * tan_x + vy * tan_y
+                spring_z = contacts[pin_slot, 3]
+                pin_z_force = -pin_k_t * spring_z
+                acceleration = (material[3] * tan_x + material[4] * tan_y) * inverse_rolling_mass
+                pin_normal, pin_t, plate_normal, plate_force_t, plate_force_n = _roll_forces(
+                    nx, ny, speed, acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass, distance, pin_z_force)
+                pin_grip = math.sqrt(pin_t * pin_t + pin_z_force * pin_z_force)
+                plate_grip = math.sqrt(plate_force_t * plate_force_t + plate_force_n * plate_force_n)
+                if not (pin_normal > 0.0 and pin_grip <= ROLL_GRIP * pin_mu * pin_normal
+                        and plate_grip <= ROLL_GRIP * plate_mu * plate_normal):
+                    break  # the roll needs more friction than is sure (or the ball leaves the pin)
+                radial_speed = vx * nx + vy * ny
+                spin_t = (wx + speed * tan_y / radius) * tan_x + (wy - speed * tan_x / radius) * tan_y
+                spin_n = (wx + speed * tan_y / radius) * nx + (wy - speed * tan_x / radius) * ny
+                spin_z = wz - speed / radius
+                spring_t = contacts[pin_slot, 1] * tan_x + contacts[pin_slot, 2] * tan_y
+                spring_n = contacts[pin_slot, 1] * nx + contacts[pin_slot, 2] * ny
+                plate_t = contacts[2, 1] * tan_x + contacts[2, 2] * tan_y
+                plate_n = contacts[2, 1] * nx + contacts[2, 2] * ny
+                # What rings about the roll is held through its substeps (as a slide holds the
+                # plate's normal oscillation), so it must matter as little as a collapsed hop
+                # (COLLAPSE_SHIFT): each normal spring's ringing (force amplitude, N) must lift the
+                # ball no faster than hops that are collapsed, and never press it past δ_max; each
+                # contact point's slip must be one that friction would stop within that shift.
+                pin_overlap, pin_max = reach - distance, contacts[pin_slot, 0]
+                pin_ring = math.sqrt((pin_k2 * (pin_overlap - pin_max * (1.0 - k1 / pin_k2)) - pin_normal) ** 2
+                                     + pin_k2 * mass * radial_speed * radial_speed)
+                plate_overlap, plate_max = radius - z, contacts[2, 0]
+                plate_ring = math.sqrt((plate_k2 * (plate_overlap - plate_max * (1.0 - k1 / plate_k2)) - plate_normal) ** 2
+                                       + plate_k2 * mass * vz * vz)
+                slip_t, slip_z = speed - radius * wz, vz - radius * (wx * ny - wy * nx)
+                slip_x, slip_y = vx - radius * wy, vy + radius * wx
+                if not (pin_normal < k1 * pin_max and plate_normal < k1 * plate_max
+                        and pin_ring * pin_ring - pin_normal * pin_normal
+                        <= pin_k2 * mass * _collapse_speed2(pin_normal / mass, pin_restitution, pin_mu)
+                        and plate_ring * plate_ring - plate_normal * plate_normal
+                        <= plate_k2 * mass * _collapse_speed2(plate_normal / mass, restitution, plate_mu)
+                        and (slip_t * slip_t + slip_z * slip_z) * tangential_mass
+                        <= 2.0 * COLLAPSE_SHIFT * pin_mu * pin_normal
+                        and (slip_x * slip_x + slip_y * slip_y) * tangential_mass
+                        <= 2.0 * COLLAPSE_SHIFT * plate_mu * plate_normal):
+                    break
+                # Nothing else within reach over the substep: the other rows' nearest pins, the
+                # row's next pins (a pitch away), the walls (their half pins), the exit line.
+                other_gap = pitch - 2.0 * reach
+                across = (x - board[4]) * board[18]
+                for row in (pin_row - 1, pin_row + 1):
+                    if 0 <= row < board[3]:
+                        candidate, lattice, k, ddx, ddz, distance2 = _row_pin(row, across, x, z,
+                                                                            y + row * board[0], board)
+                        if candidate:
+                            other_gap = min(other_gap, math.sqrt(distance2) - reach)
+                substep = min(SLIDE_STEPS, max_steps - step, steps_per_sample - step % steps_per_sample,
+                              _contact_free_steps(other_gap, x - reach, width - reach - x, y - exit_y, math.inf, vx, vy,
+                                                  0.0, in_plane_gravity + 2.0 * speed * speed * inverse_distance, dt,
+                                                  max_steps))
+                if speed != 0.0:
+                    substep = min(substep, int(ROLL_TURN * distance / (abs(speed) * dt)))
+                if substep < 2:
+                    break
+                h = substep * dt
+                angle = math.atan2(ny, nx)
+                rate_a1, rate_u1 = _roll_rates(angle, speed, material[3], material[4], inverse_distance,
+                                               inverse_rolling_mass)
+                rate_a2, rate_u2 = _roll_rates(angle + 0.5 * h * rate_a1, speed + 0.5 * h * rate_u1, material[3],
+                                               material[4], inverse_distance, inverse_rolling_mass)
+                rate_a3, rate_u3 = _roll_rates(angle + 0.5 * h * rate_a2, speed + 0.5 * h * rate_u2, material[3],
+                                               material[4], inverse_distance, inverse_rolling_mass)
+                rate_a4, rate_u4 = _roll_rates(angle + h * rate_a3, speed + h * rate_u3, material[3], material[4],
+                                               inverse_distance, inverse_rolling_mass)
+                end_angle = angle + h / 6.0 * (rate_a1 + 2.0 * rate_a2 + 2.0 * rate_a3 + rate_a4)
+                end_speed = speed + h / 6.0 * (rate_u1 + 2.0 * rate_u2 + 2.0 * rate_u3 + rate_u4)
+                end_nx, end_ny = math.cos(end_angle), math.sin(end_angle)
+                end_tan_x, end_tan_y = -end_ny, end_nx
+                end_acceleration = _roll_rates(end_angle, end_speed, material[3], material[4], inverse_distance,
+                                               inverse_rolling_mass)[1]
+                end_pin_normal, end_pin_t, end_plate_normal, end_plate_force_t, end_plate_force_n = _roll_forces(
+                    end_nx, end_ny, end_speed, end_acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass,
+                    distance, pin_z_force)
+                end_overlap = pin_overlap + (end_pin_normal - pin_normal) / pin_k2
+                if not (end_overlap < pin_max and end_pin_normal > 0.0 and end_pin_normal < k1 * pin_max
+                        and math.sqrt(end_pin_t * end_pin_t + pin_z_force * pin_z_force)
+                        <= ROLL_GRIP * pin_mu * end_pin_normal
+                        and math.sqrt(end_plate_force_t * end_plate_force_t + end_plate_force_n * end_plate_force_n)
+                        <= ROLL_GRIP * plate_mu * plate_normal):
+                    break  # the grip could fail within it: step
+                end_distance = reach - end_overlap
+                x, y = pin_x + end_distance * end_nx, pin_y + end_distance * end_ny
+                vx, vy = end_speed * end_tan_x + radial_speed * end_nx, end_speed * end_tan_y + radial_speed * end_ny
+                wx = -end_speed * end_tan_y / radius + spin_t * end_tan_x + spin_n * end_nx
+                wy = end_speed * end_tan_x / radius + spin_t * end_tan_y + spin_n * end_ny
+                wz = end_speed / radius + spin_z
+                spring_t -= (end_pin_t - pin_t) / pin_k_t
+                contacts[pin_slot, 1] = spring_t * end_tan_x + spring_n * end_nx
+                contacts[pin_slot, 2] = spring_t * end_tan_y + spring_n * end_ny
+                plate_t -= (end_plate_force_t - plate_force_t) / plate_k_t
+                plate_n -= (end_plate_force_n - plate_force_n) / plate_k_t
+                contacts[2, 1] = plate_t * end_tan_x + plate_n * end_nx
+                contacts[2, 2] = plate_t * end_tan_y + plate_n * end_ny
                 step += substep
                 until_sample -= substep
                 fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = board_contacts(
