@@ -6,6 +6,7 @@ the parts it reads) is the one recorded; otherwise it is redone from scratch.
 """
 
 import json
+import os
 import shutil
 import time
 from dataclasses import dataclass
@@ -24,13 +25,15 @@ DEM_PRESETS = PRESETS + tuple(f"{p}-reference" for p in PRESETS)
 @dataclass(frozen=True)
 class Part:
     """One command of the study: its folder (under the study folder), the file that shows it
-    finished, the parts it reads, and a function (study folder -> argv) that builds it."""
+    finished, the parts it reads, a function (study folder -> argv) that builds it, and
+    whether it runs DEM ensembles (``heavy``: the kernel's threads take every core)."""
 
     name: str
     product: str
     depends: tuple
     argv: object  # callable: Path -> list of str
     title: str
+    heavy: bool = False
 
 
 def reference_parts(drops, map_drops, seed, experiment=None):
@@ -41,7 +44,7 @@ def reference_parts(drops, map_drops, seed, experiment=None):
         config = lambda d, p=preset: str(d / "configs" / f"{p}.toml")  # noqa: E731
         parts.append(Part(f"dem-{preset}", "summary.json", (), lambda d, p=preset, c=config: [
             "run", c(d), "--drops", str(drops), "--seed", str(seed), "--out", str(d / f"dem-{p}"), "--resume"],
-            f"DEM, {preset}, {drops} drops"))
+            f"DEM, {preset}, {drops} drops", heavy=True))
     base = lambda d: str(d / "configs" / "njit-90.toml")  # noqa: E731
     parts.append(Part("map-sweep", "sweep.png", (), lambda d: [
         "map", base(d), "--sweep", "0.015in:0.9in:0.015in", "--drops", str(min(map_drops, 2000)),
@@ -51,7 +54,8 @@ def reference_parts(drops, map_drops, seed, experiment=None):
         "--seed", str(seed), "--out", str(d / "height-map"), "--no-progress"], "height study, map, 1h-6h"))
     parts.append(Part("height-dem", "height.json", (), lambda d: [
         "study", "height", base(d), "--model", "dem", "--heights", "1,2", "--drops", str(drops),
-        "--seed", str(seed), "--out", str(d / "height-dem"), "--no-progress"], "height study, DEM, 1h and 2h"))
+        "--seed", str(seed), "--out", str(d / "height-dem"), "--no-progress"], "height study, DEM, 1h and 2h",
+        heavy=True))
     for preset in PRESETS:
         parts.append(Part(f"convergence-{preset}", "convergence.json", (f"dem-{preset}",), lambda d, p=preset: [
             "study", "convergence", str(d / f"dem-{p}"), "--seed", str(seed), "--out", str(d / f"convergence-{p}")],
@@ -96,14 +100,21 @@ def write_configs(folder, overrides=None):
             write_text_atomic(path, text)
 
 
-def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, overrides=None, say=print, experiment=None):
+def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, overrides=None, say=print, experiment=None,
+                  beside=True):
     """Run (or finish) the reference study in ``folder``.
+
+    The DEM parts run one after another in this process; the others, single-threaded
+    analyses and map runs, run meanwhile in a second process, each as soon as the parts it
+    reads are done, on the core the kernel's threads leave to this process's own Python
+    work (its tables and figures).
 
     Parameters
     ----------
     folder : Path
     command : callable
-        Runs one galton command line (a list of str) and returns its exit status.
+        Runs one galton command line (a list of str) and returns its exit status; a
+        module-level function (it is handed to the second process).
     drops, map_drops, seed : int
         DEM drops per ensemble, map drops per ensemble, and the seed of every part.
     overrides : dict, optional
@@ -112,6 +123,8 @@ def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, override
         Where the progress lines go.
     experiment : Path, optional
         A measured-values file for the comparison table (e.g. docs/measured-oshman-2002.toml).
+    beside : bool
+        Run the light parts in a second process (False: every part here, in order).
 
     Returns
     -------
@@ -125,37 +138,131 @@ def run_reference(folder, command, drops=1500, map_drops=10000, seed=0, override
     record = json.loads(record_path.read_text()) if record_path.exists() else {}
     signatures, outcome = {}, {}
     parts = reference_parts(drops, map_drops, seed, experiment)
-    for number, part in enumerate(parts, start=1):
-        ready = all(outcome.get(d, {}).get("done") for d in part.depends)
-        argv = part.argv(folder) if ready else None
+    number = {part.name: f"[{n}/{len(parts)}] {part.title}" for n, part in enumerate(parts, start=1)}
+    waiting = list(parts)
+    elsewhere = []  # (future, part) handed to the second process, in order
+    failed = None
+
+    def ready(part):
+        return all(outcome.get(d, {}).get("done") for d in part.depends)
+
+    def begin(part):
+        """The part's command line, or None where it is reused as it stands."""
+        argv = part.argv(folder)
         signature = json.dumps({"argv": argv, "configs": _config_texts(folder, argv),
                                 "inputs": [signatures[d] for d in part.depends]})
         signatures[part.name] = signature
         out = folder / part.name
-        product = out / part.product
         known = record.get(part.name, {})
-        if known.get("signature") == signature and known.get("finished") and product.exists():
+        if known.get("signature") == signature and known.get("finished") and (out / part.product).exists():
             outcome[part.name] = {"done": True, "reused": True, "seconds": 0.0}
-            say(f"[{number}/{len(parts)}] {part.title}: reused")
-            continue
+            say(f"{number[part.name]}: reused")
+            return None
         if out.exists() and known.get("signature") != signature:  # made by another command: redone whole
             shutil.rmtree(out)
         # (the same command cut short runs again into its folder: a DEM run resumes, a
         # height study keeps its finished heights)
         record[part.name] = {"signature": signature, "finished": False}
         write_text_atomic(record_path, json.dumps(record, indent=1))
-        say(f"[{number}/{len(parts)}] {part.title} ...")
-        started = time.perf_counter()
-        status = command(argv)
-        seconds = time.perf_counter() - started
+        say(f"{number[part.name]} ...")
+        return argv
+
+    def end(part, status, seconds):
+        nonlocal failed
         if status != 0:
-            say(f"[{number}/{len(parts)}] {part.title}: failed (exit status {status})")
-            return {**outcome, "failed": {"part": part.name, "status": status}}
+            say(f"{number[part.name]}: failed (exit status {status})")
+            failed = failed or {"part": part.name, "status": status}
+            return
         record[part.name]["finished"] = True
         write_text_atomic(record_path, json.dumps(record, indent=1))
         outcome[part.name] = {"done": True, "reused": False, "seconds": seconds}
-        say(f"[{number}/{len(parts)}] {part.title}: done in {seconds:.1f} s")
-    return outcome
+        say(f"{number[part.name]}: done in {seconds:.1f} s")
+
+    def collect(block):
+        """Take in the second process's finished parts, in the order handed over (waiting
+        for the first, with ``block``)."""
+        while elsewhere and (block or elsewhere[0][0].done()):
+            future, part = elsewhere.pop(0)
+            status, printed, seconds = future.result()
+            if printed:
+                say(printed.rstrip("\n"))
+            end(part, status, seconds)
+            block = False
+
+    pool = _second_process() if beside else None
+    try:
+        while waiting and failed is None:
+            collect(block=False)
+            if pool is not None:  # hand over the light parts whose inputs are done: every one while DEM
+                # parts remain (this process is then busy for long), else one at a time (it helps)
+                light = [p for p in waiting if not p.heavy and ready(p)]
+                if not any(p.heavy for p in waiting):
+                    light = light[:1] if not elsewhere else []
+                for part in light:
+                    waiting.remove(part)
+                    argv = begin(part)
+                    if argv is not None:
+                        elsewhere.append((pool.submit(_run_printing_after, command, argv), part))
+            here = next((p for p in waiting if ready(p) and (p.heavy or pool is None)), None)
+            here = here or next((p for p in waiting if ready(p)), None)  # none heavy is ready: help
+            if here is None:
+                if not elsewhere:
+                    break
+                collect(block=True)
+                continue
+            waiting.remove(here)
+            argv = begin(here)
+            if argv is not None:
+                started = time.perf_counter()
+                end(here, command(argv), time.perf_counter() - started)
+        if failed is not None:
+            for future, *_ in elsewhere:
+                future.cancel()
+            elsewhere[:] = [entry for entry in elsewhere if not entry[0].cancelled()]
+        while elsewhere:
+            collect(block=True)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return {**outcome, "failed": failed} if failed is not None else outcome
+
+
+def _second_process():
+    """A process for the light parts (spawned: no copy of this one's threads)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_serve_beside, initargs=(os.getpid(),))
+
+
+def _serve_beside(parent):
+    """The second process's start: Ctrl-C is the study's to answer (its part, at most seconds
+    long, finishes), and it ends if the study's process is gone (killed)."""
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="study watch", daemon=True).start()
+
+
+def _run_printing_after(command, argv):
+    """Run one part's command line, keeping what it prints to be said when it ends (the
+    DEM part beside it prints as it runs). Returns (exit status, the printed text, seconds)."""
+    import contextlib
+    import io
+
+    printed = io.StringIO()
+    started = time.perf_counter()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+        status = command(argv)
+    return status, printed.getvalue(), time.perf_counter() - started
 
 
 def _config_texts(folder, argv):
