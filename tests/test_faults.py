@@ -240,3 +240,27 @@ def test_after_a_ctrl_c_the_finalizers_of_objects_it_cut_short_print_nothing():
                           preexec_fn=_default_sigint)
     assert done.returncode == 130
     assert done.stderr.count("half made") == 1, done.stderr
+
+
+def test_ctrl_c_stops_the_reference_study_and_its_second_process_and_it_resumes(tmp_path):
+    out = tmp_path / "reference"
+    study = ["study", "reference", "--out", str(out), "--drops", "12", "--set", "board.rows=6", "--set",
+             'board.width="6 cm"', "--map-drops", "200"]
+    process = start(*study)
+    record = out / "parts.json"
+    deadline = time.monotonic() + 300
+    while process.poll() is None and time.monotonic() < deadline:  # until a part is handed over
+        if record.exists() and "map-sweep" in record.read_text():
+            break
+        time.sleep(0.02)
+    time.sleep(0.3)
+    process.send_signal(signal.SIGINT)
+    # it ends, and with it the second process: one that outlived it would hold these pipes
+    _, err = process.communicate(timeout=300)
+    assert "Traceback" not in err, err
+    assert process.returncode == 130 and err.rstrip().endswith("the finished parts are reused"), err
+    again = start(*study)
+    said, err = again.communicate(timeout=600)
+    assert again.returncode == 0, err
+    assert ": reused" in said and "15 parts" in said
+    assert all(entry["finished"] for entry in json.loads(record.read_text()).values())

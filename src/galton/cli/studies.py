@@ -189,7 +189,14 @@ def cmd_study_reference(args):
                                 say=lambda line: print(line, flush=True),
                                 experiment=Path(args.experiment).resolve() if args.experiment else None)
     if "failed" in outcome:
-        print(f"galton: error: the part {outcome['failed']['part']} failed; fix it and run the same command "
+        from ..__main__ import INTERRUPTED
+
+        part, status = outcome["failed"]["part"], outcome["failed"]["status"]
+        if status == INTERRUPTED:  # the part said so on its own line
+            print("galton: the study stopped; run the same command again: the finished parts are reused",
+                  file=sys.stderr)
+            return INTERRUPTED
+        print(f"galton: error: the part {part} failed; fix it and run the same command "
               "again: the finished parts are reused", file=sys.stderr)
         return 2
     reused = sum(1 for entry in outcome.values() if entry["reused"])
