@@ -26,9 +26,10 @@ MUTANTS = {
                         "fx, fy, fz = k_t * sx, k_t * sy, k_t * sz", "tangential force sign flipped"),
     "unloading-stiffness": ("dem/params.py", "self.stiffness / m.restitution**2", "self.stiffness / m.restitution",
                             "K2 = K1 / e instead of K1 / e²"),
-    "last-row": ("dem/kernel.py", "if 0 <= row < rows:", "if 0 <= row < rows - 1:", "the last pin row ignored"),
-    "left-wall-count": ("dem/kernel.py", "if slot >= 4 and max_overlap[slot] == 0.0:",
-                        "if slot == 5 and max_overlap[slot] == 0.0:", "left-wall contacts not counted"),
+    "last-row": ("dem/kernel.py", "if 0 <= row < rows:\n            row_nearest2", "if 0 <= row < rows - 1:\n"
+                 "            row_nearest2", "the last pin row ignored"),
+    "left-wall-count": ("dem/kernel.py", "if slot >= 4 and contacts[base + slot, 0] == 0.0:",
+                        "if slot == 5 and contacts[base + slot, 0] == 0.0:", "left-wall contacts not counted"),
     "skip-bound": ("dem/kernel.py", "    gap = min(pin_gap, left_gap, right_gap, back_gap, cover_gap)",
                    "    gap = 3.0 * min(pin_gap, left_gap, right_gap, back_gap, cover_gap)",
                    "free-flight skip bound x3"),
@@ -41,6 +42,10 @@ MUTANTS = {
                   "elif k < k_low and (left_wall_pins >> slot) & 2:", "the left wall's half pins ignored"),
     "sphere-normal": ("dem/kernel.py", "dx / distance, dy / distance, dz / distance,",
                       "dx / distance, dy / distance, 0.0,", "spherical pins' normal kept in the plane"),
+    "rolling-mass": ("dem/kernel.py", "inverse_rolling_mass = 1.0 / (1.0 + 2.0 * spin_mass / mass)",
+                     "inverse_rolling_mass = 1.0 / (1.0 + spin_mass / mass)",
+                     "a roll around a pin on the plate with one contact's rolling mass"),
+    "roll-grip": ("dem/kernel.py", "ROLL_GRIP = 0.8", "ROLL_GRIP = 3.0", "a roll kept rolling past Coulomb's limit"),
 }
 
 #: The tests each mutant is run against (the physics layers).
