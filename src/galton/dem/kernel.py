@@ -46,11 +46,12 @@ SLIDE_TURN = 0.05
 #: substeps only while the friction it needs stays below this fraction of Coulomb's limit
 #: at both contacts; beyond, it is stepped.
 ROLL_GRIP = 0.8
-#: Steps after a roll's substeps end (or could not begin) before it is tried again: its
-#: test costs a fifth of a step, and a ball sliding around a pin fails it for thousands.
+#: Steps after a roll's substeps end (or could not begin) before it is tried again: a ball
+#: sliding round a pin fails the test for thousands of steps running.
 ROLL_RETRY = 16
-#: The most a substep of a roll may turn the ball about the pin (rad): its 4th-order
-#: Runge-Kutta step is then exact to ~1e-10 rad.
+#: The most a substep of a roll may turn the ball about the pin (rad): the 4th-order
+#: Runge-Kutta step's error is then far below what the springs' ringing makes (the test's
+#: roll follows the rigid sphere's to 7.5e-5 rad over 40 ms, the stepped one to 1.8e-5).
 ROLL_TURN = 0.02
 
 
@@ -720,8 +721,9 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 # What rings about the roll is held through its substeps (as a slide holds the
                 # plate's normal oscillation), so it must matter as little as a collapsed hop
                 # (COLLAPSE_SHIFT): each normal spring's ringing (force amplitude, N) must lift the
-                # ball no faster than hops that are collapsed, and never press it past δ_max; each
-                # contact point's slip must be one that friction would stop within that shift.
+                # ball no faster than hops that are collapsed, about a mean force on the unloading
+                # line; each contact point's slip must be one that friction would stop within that
+                # shift.
                 pin_overlap, pin_max = reach - distance, contacts[pin_slot, 0]
                 pin_ring = math.sqrt((pin_k2 * (pin_overlap - pin_max * (1.0 - k1 / pin_k2)) - pin_normal) ** 2
                                      + pin_k2 * mass * radial_speed * radial_speed)
