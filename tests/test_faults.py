@@ -264,3 +264,25 @@ def test_ctrl_c_stops_the_reference_study_and_its_second_process_and_it_resumes(
     assert again.returncode == 0, err
     assert ": reused" in said and "15 parts" in said
     assert all(entry["finished"] for entry in json.loads(record.read_text()).values())
+
+
+def test_a_new_folder_filling_as_its_command_is_interrupted_is_left_to_the_next_command(tmp_path, monkeypatch):
+    # After a Ctrl-C, Zarr's writer thread may still add a partial store's files while the
+    # command removes the empty folder it made (a CI run met it): the user sees the interrupt,
+    # not "Directory not empty", and the next command that locks the folder clears them.
+    from pathlib import Path
+
+    out = tmp_path / "new"
+    rmdir = Path.rmdir
+
+    def filled_meanwhile(path):
+        (path / ".ensemble.zarr.partial-late").mkdir()
+        rmdir(path)
+
+    monkeypatch.setattr(Path, "rmdir", filled_meanwhile)
+    with pytest.raises(KeyboardInterrupt):
+        with locked_folder(out, "dem"):
+            raise KeyboardInterrupt
+    monkeypatch.setattr(Path, "rmdir", rmdir)
+    with locked_folder(out, "dem") as folder:
+        assert not list(folder.glob(".*.partial-*"))

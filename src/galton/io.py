@@ -328,10 +328,16 @@ def locked_folder(path, kind=None, key="--out"):
     finally:
         lock.release()
         if created and {p.name for p in folder.iterdir()} <= {KIND_FILE, ".galton.lock"}:
-            # refused or failed before writing anything: leave no empty folder behind
-            for leftover in folder.iterdir():
-                leftover.unlink()
-            folder.rmdir()
+            # refused or failed before writing anything: leave no empty folder behind. Best
+            # effort: after a Ctrl-C, Zarr's writer thread may still be adding a partial
+            # store's files (the next command that locks the folder removes them); the
+            # interrupt, not this cleanup, is what the user must see.
+            try:
+                for leftover in folder.iterdir():
+                    leftover.unlink()
+                folder.rmdir()
+            except OSError:
+                pass
 
 
 def folder_kind(folder):
