@@ -145,3 +145,34 @@ def test_reference_study_runs_every_part_then_reuses_them_and_redoes_what_change
     redone = {name for name in stamps if again[name] != stamps[name]}
     assert redone == {"map-sweep", "height-map", "calibrate-map-njit-90", "calibrate-map-njit-70", "map-njit-90",
                       "map-njit-70", "comparison"}
+
+
+def _pretend(argv, log):
+    """A stand-in for a galton command line: writes every product a study part could look for
+    into its --out folder (the map runs read a calibration's c and a DEM run's residence)."""
+    from pathlib import Path
+
+    log.append(argv)
+    out = Path(argv[argv.index("--out") + 1])
+    folder = out.parent if out.suffix == ".html" else out
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in ("summary.json", "height.json", "convergence.json", "map_calibration.json", "comparison.json"):
+        (folder / name).write_text(json.dumps({"c_m": 0.0076, "residence_time_mean_s": 7.9}))
+    for name in ("sweep.png", "report.html"):
+        (folder / name).write_text("")
+    return 0
+
+
+def test_the_reference_study_in_one_process_runs_each_part_after_what_it_reads(tmp_path):
+    from galton.studies.reference import reference_parts, run_reference
+
+    log = []
+    outcome = run_reference(tmp_path, lambda argv: _pretend(argv, log), drops=12, map_drops=200, say=lambda line: None,
+                            beside=False)
+    parts = reference_parts(12, 200, 0)
+    assert [argv[argv.index("--out") + 1] for argv in log] == [
+        str(tmp_path / ("report/report.html" if p.name == "report" else p.name)) for p in parts]
+    assert set(outcome) == {p.name for p in parts} and not any(entry["reused"] for entry in outcome.values())
+    again = run_reference(tmp_path, lambda argv: _pretend(argv, log), drops=12, map_drops=200, say=lambda line: None,
+                          beside=False)
+    assert len(log) == len(parts) and all(entry["reused"] for entry in again.values())
