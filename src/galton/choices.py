@@ -7,7 +7,8 @@ DEFAULT_PRESET = PRESETS[0]
 
 #: Integrators of the DEM kernel: a fixed time step throughout; the hybrid that jumps each
 #: free flight to its next contact, found exactly, and steps only through contacts; and the
-#: hybrid that also integrates a sustained slide on the back plate in substeps (the default).
+#: hybrid that also integrates a sustained slide on the back plate, and a roll around a pin
+#: on it, in substeps (the default).
 INTEGRATORS = ("fixed", "hybrid", "hybrid-sliding")
 #: The integrators that jump free flights.
 HYBRIDS = ("hybrid", "hybrid-sliding")

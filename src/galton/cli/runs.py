@@ -48,7 +48,8 @@ def add_commands(commands):
     p.add_argument("--seed", type=int, help="random seed (overrides dem.seed)")
     p.add_argument("--integrator", choices=INTEGRATORS,
                    help="hybrid: jump each free flight to its next contact, found exactly, and step only through "
-                   "contacts; hybrid-sliding (the presets'): also a slide on the back plate in substeps; fixed: a "
+                   "contacts; hybrid-sliding (the presets'): also a slide on the back plate and a roll around a pin on it in "
+                   "substeps; fixed: a "
                    "time step throughout (overrides dem.integrator)")
     p.add_argument("--out", help="output folder (default out/dem-NAME)")
     p.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
