@@ -565,7 +565,7 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     pins = table[0]
     pin_k2, pin_k_t, pin_mu = pins[0], pins[1], pins[2]
     plate_k2, plate_k_t, plate_mu = plate[0], plate[1], plate[2]
-    pitch = geometry[1]
+    row_spacing, pitch, centre_x, rows, inverse_pitch = board[0], board[1], board[4], board[3], board[18]
     spin_mass = inertia / (radius * radius)
     inverse_rolling_mass = 1.0 / (1.0 + 2.0 * spin_mass / mass)
     tangential_mass = mass / (1.0 + mass / spin_mass)
@@ -759,11 +759,11 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 # Nothing else within reach over the substep: the other rows' nearest pins, the
                 # row's next pins (a pitch away), the walls (their half pins), the exit line.
                 other_gap = pitch - 2.0 * reach
-                across = (x - board[4]) * board[18]
+                across = (x - centre_x) * inverse_pitch
                 for row in (pin_row - 1, pin_row + 1):
-                    if 0 <= row < board[3]:
+                    if 0 <= row < rows:
                         candidate, lattice, k, ddx, ddz, distance2 = _row_pin(row, across, x, z,
-                                                                            y + row * board[0], board)
+                                                                            y + row * row_spacing, board)
                         if candidate:
                             other_gap = min(other_gap, math.sqrt(distance2) - reach)
                 substep = min(SLIDE_STEPS, max_steps - step, steps_per_sample - step % steps_per_sample,
