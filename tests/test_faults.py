@@ -67,6 +67,32 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     assert err.strip().splitlines()[-1].startswith("galton: interrupted"), err
 
 
+class _CtrlCWhileNamed:
+    """A class attribute whose naming is cut short by Ctrl-C, as Zarr's dataclass fields were
+    once while it loaded: Python 3.11 hands that on as a RuntimeError caused by it."""
+
+    def __set_name__(self, owner, name):
+        raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("error", ["ctrl-c", "failure"])
+def test_a_ctrl_c_that_python_wraps_in_another_error_is_still_one_line(monkeypatch, capsys, error):
+    from galton.cli import main, runs
+
+    def library_loads(args):
+        if error == "failure":
+            raise RuntimeError("a real failure") from ValueError("its cause")
+        type("Library", (), {"field": _CtrlCWhileNamed()})
+
+    monkeypatch.setattr(runs, "cmd_run", library_loads)
+    if error == "failure":  # a failure that is not an interrupt keeps its traceback
+        with pytest.raises(RuntimeError, match="a real failure"):
+            main(["run", "--preset", "njit-90"])
+        return
+    assert main(["run", "--preset", "njit-90"]) == 130
+    assert capsys.readouterr().err == "galton: interrupted\n"
+
+
 def test_ctrl_c_during_the_last_batch_stops_the_command_with_the_run_whole(tmp_path):
     # Asked to stop while the only batch runs, the command stops (it used to swallow the
     # interrupt and go on to the analysis, exit 0) with every drop saved, to analyse later.

@@ -57,7 +57,11 @@ def main(argv=None):
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     try:
         from .cli import main as command
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        from .errors import cut_short_by_ctrl_c
+
+        if not cut_short_by_ctrl_c(exc):
+            raise
         sys.stderr.write("galton: interrupted while starting; nothing was written\n")
         return INTERRUPTED
     status = command(argv)

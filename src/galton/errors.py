@@ -19,3 +19,18 @@ class ConfigError(ValueError):
         self.value = value
         self.reason = reason
         super().__init__(f"{key}: {reason}" if value is None else f"{key} = {value!r}: {reason}")
+
+
+def cut_short_by_ctrl_c(exc):
+    """Whether ``exc`` is a Ctrl-C that Python's machinery wrapped in another error.
+
+    A KeyboardInterrupt raised while a class is made (a dataclass field's ``__set_name__``
+    while Zarr loads, Python 3.11) reaches the caller as a RuntimeError caused by it: it is
+    still the user's Ctrl-C, to be said on one line, not a failure with a traceback."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False

@@ -6,7 +6,7 @@ One module per command group; each imports what its commands use when they run, 
 import sys
 
 from .. import __version__
-from ..errors import ConfigError
+from ..errors import ConfigError, cut_short_by_ctrl_c
 from . import calibration, pour, reports, runs, studies, visuals
 from .common import Parser
 
@@ -48,6 +48,11 @@ def main(argv=None):
         sys.stderr.write(f"galton: error: {where}{exc.strerror or exc}\n")
         return 2
     except KeyboardInterrupt:
+        sys.stderr.write("galton: interrupted\n")
+        return 130
+    except Exception as exc:
+        if not cut_short_by_ctrl_c(exc):
+            raise
         sys.stderr.write("galton: interrupted\n")
         return 130
 
