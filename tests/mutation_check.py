@@ -46,6 +46,11 @@ MUTANTS = {
                      "inverse_rolling_mass = 1.0 / (1.0 + spin_mass / mass)",
                      "a roll around a pin on the plate with one contact's rolling mass"),
     "roll-grip": ("dem/kernel.py", "ROLL_GRIP = 0.8", "ROLL_GRIP = 3.0", "a roll kept rolling past Coulomb's limit"),
+    "alone-rolling-mass": ("dem/kernel.py", "alone_inverse_rolling_mass = 1.0 / (1.0 + spin_mass / mass)",
+                           "alone_inverse_rolling_mass = 1.0 / (1.0 + 2.0 * spin_mass / mass)",
+                           "a roll on a pin alone with two contacts' rolling mass"),
+    "axial-spin": ("dem/kernel.py", "-turn * axial_speed / radius", "turn * axial_speed / radius",
+                   "a roll on a pin alone: the axial motion turns the spin about n the wrong way"),
 }
 
 #: The tests each mutant is run against (the physics layers).

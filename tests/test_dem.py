@@ -478,6 +478,51 @@ def test_a_ball_rolls_off_a_pin_on_the_plate_as_a_rigid_sphere_on_two_contacts(p
     assert held(rolled) > 0.05 and held(stepped) < 0.01
 
 
+@pytest.mark.parametrize("preset", ["njit-90", "njit-90-reference"])
+def test_a_ball_rolls_off_a_pin_alone_as_a_rigid_sphere_on_one_contact(preset):
+    # On the vertical board, let go near the top of a pin between the plates, rolling along
+    # the pin's axis at v_z = 3 mm/s (ω_t = -v_z / R) and spinning about the pin-to-centre
+    # line at ω_n = 20 rad/s: it rolls off without slipping, ρ θ'' = g sin θ / (1 + I / (m R²))
+    # = g sin θ / 1.4, and the spin trades with the axial motion, v_z' = -I / (I + m R²) R θ' ω_n,
+    # ω_n' = θ' v_z / R (θ clockwise from the top, as this ball rolls: n = (sin θ, cos θ)); until the friction it needs passes Coulomb's limit (μ = 0.092:
+    # at θ ≈ 13°; 0.3: ≈ 31°). Stepped, and integrated in substeps while its grip is sure, then
+    # stepped; the two agree through the slip that follows, until it reaches the cover plate.
+    config = galton.load_config(preset, {"dem.sample_interval": "0.1 ms"})
+    board, params = config.board, config.dem
+    radius, rho, gravity = 0.5 * board.particle_diameter, board.contact_distance, -board.gravity()[1]
+    angle, axial, spin = 0.05, 0.003, 20.0
+    start = np.zeros((1, 9))
+    distance = rho - params.mass * gravity * np.cos(angle) / params.stiffness  # on the loading spring
+    start[0, :3] = board.centre_x + distance * np.sin(angle), distance * np.cos(angle), 0.5 * board.plate_gap
+    start[0, 5] = axial
+    start[0, 6:8] = spin * np.sin(angle) + axial / radius * np.cos(angle), spin * np.cos(angle) - axial / radius * np.sin(angle)
+    runs = [simulate(board, params, start, time_limit=0.05, integrator=integrator)
+            for integrator in ("hybrid-sliding", "hybrid")]
+    for run in runs:
+        assert run["pin_contacts"][0] == 1 and not run["exited"][0]
+    rolled, stepped = (run["history"][0].astype(float) for run in runs)
+    assert not np.array_equal(rolled, stepped)  # the substeps did run (without them: bit for bit)
+    inertia = 0.4  # I / (m R²), a solid sphere
+    share = inertia / (1.0 + inertia)
+
+    def rigid(t, y):
+        turn = y[1]
+        return turn, gravity * np.sin(y[0]) / ((1.0 + inertia) * rho), -share * radius * turn * y[3], turn * y[2] / radius
+
+    times = np.arange(401) * params.sample_interval
+    theta, _, v_z, _ = solve_ivp(rigid, (0.0, times[-1]), (angle, 0.0, axial, spin), t_eval=times, rtol=1e-10,
+                                 atol=1e-13).y
+    # 40 ms: 2.9° -> 12.7° (with two contacts' rolling mass, 1.8: 9.9°), v_z 3 -> 1.4 mm/s
+    assert np.degrees(theta[-1]) == pytest.approx(12.7, abs=0.05) and v_z[-1] == pytest.approx(1.435e-3, rel=1e-3)
+    for history in (rolled, stepped):
+        # off by 3.4e-6 rad stepped, 4.0e-5 and 1.1e-4 in substeps (a roll begins at one phase of
+        # the ringing); v_z by 0.1-0.4 µm/s stepped, 0.3-1.0 in substeps
+        assert np.abs(np.arctan2(history[:401, 0] - board.centre_x, history[:401, 1]) - theta).max() < 2e-4
+        assert np.abs(history[:401, 5] - v_z).max() < 3e-6
+    assert np.abs(rolled[:, :3] - stepped[:, :3]).max() < 1e-6  # to 50 ms, past 20°: 0.15-0.4 µm
+    assert np.abs(rolled[:, 3:6] - stepped[:, 3:6]).max() < 1e-4  # 9-19 µm/s
+
+
 def test_a_sliding_drop_is_the_same_recorded_or_not():
     # Substeps end on the sample grid whether samples are kept or not (studies keep none),
     # and every sample of the grid is kept.

@@ -42,9 +42,9 @@ COLLAPSE_SHIFT = 5e-6
 #: The most the slip may turn in one substep (rad): the substep's friction is taken along
 #: the slip at its middle, so this bounds that error.
 SLIDE_TURN = 0.05
-#: A roll around a pin on the back plate (see :func:`simulate_drop`) is integrated in
-#: substeps only while the friction it needs stays below this fraction of Coulomb's limit
-#: at both contacts; beyond, it is stepped.
+#: A roll around a pin, on the back plate or not (see :func:`simulate_drop`), is integrated
+#: in substeps only while the friction it needs stays below this fraction of Coulomb's limit
+#: at its contacts; beyond, it is stepped.
 ROLL_GRIP = 0.8
 #: Steps after a roll's substeps end (or could not begin) before it is tried again: a ball
 #: sliding round a pin fails the test for thousands of steps running.
@@ -244,27 +244,44 @@ def _pin_of(pin, board):
 
 
 @njit(cache=True, inline="always")
-def _roll_rates(angle, speed, gx, gy, inverse_distance, inverse_rolling_mass):
-    """Rates (rad/s, m/s²) of a sphere rolling without slip around a pin and on the back plate
-    at ``angle`` (rad; the pin-to-centre direction (cos, sin) in the plate's plane) and
-    ``speed`` (m/s, along that direction turned +90°), under in-plane gravity (gx, gy) (m/s²):
-    gravity's tangential part over the rolling mass, 1 + 2 I / (m R²) (both contacts turn
-    the ball, so ω = (-v_y, v_x, v_t) / R)."""
-    return speed * inverse_distance, (gy * math.cos(angle) - gx * math.sin(angle)) * inverse_rolling_mass
+def _roll_rates(angle, speed, axial_speed, spin_n, gx, gy, gz, inverse_distance, inverse_rolling_mass, axial_share,
+                radius):
+    """Rates of a sphere rolling without slip around a pin at ``angle`` (rad; the
+    pin-to-centre direction n = (cos, sin) in the plate's plane), ``speed`` (m/s, along
+    t = n turned +90°), under gravity (gx, gy, gz) (m/s²): gravity's tangential part over the
+    rolling mass (``inverse_rolling_mass`` = m over it).
+
+    On the back plate as well (``axial_share`` 0), both contacts turn the ball, so
+    ω = (-v_y, v_x, v_t) / R and the rolling mass is m + 2 I / R²; the ball stays on the plate.
+    On the pin alone, ω_z = v_t / R and ω_t = -v_z / R, the rolling mass is m + I / R², and
+    the spin about n, ``spin_n`` (rad/s), free, trades with the motion along the pin's axis,
+    ``axial_speed`` (m/s): d(ω·n)/dt = ω·dn/dt = -θ' v_z / R, and friction along the axis
+    gives v_z' = g_z + ``axial_share`` (R θ' ω_n - g_z), ``axial_share`` = I / (I + m R²).
+
+    Returns (θ' (rad/s), v_t' (m/s²), v_z' (m/s²), ω_n' (rad/s²))."""
+    turn = speed * inverse_distance
+    along = (gy * math.cos(angle) - gx * math.sin(angle)) * inverse_rolling_mass
+    if axial_share == 0.0:
+        return turn, along, 0.0, 0.0
+    return turn, along, gz + axial_share * (radius * turn * spin_n - gz), -turn * axial_speed / radius
 
 
 @njit(cache=True, inline="always")
-def _roll_forces(nx, ny, speed, acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass, distance, pin_z_force):
+def _roll_forces(nx, ny, speed, acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass, distance, pin_z_force,
+                 on_plate):
     """The contact forces (N) on a sphere rolling without slip around a pin (normal (nx, ny)
-    from its axis) and on the back plate, at ``speed`` (m/s) and ``acceleration`` (m/s²)
-    along t = (-ny, nx), with the weight (gravity_x, gravity_y, gravity_z) (N).
-    ``spin_mass`` is I / R² (kg). The pin's friction along its axis, ``pin_z_force`` (N), is
-    not fixed by the motion (the two contacts hold the ball between them along z): it is the
-    spring's, held.
+    from its axis), on the back plate as well or not (``on_plate``), at ``speed`` (m/s) and
+    ``acceleration`` (m/s²) along t = (-ny, nx), with the weight (gravity_x, gravity_y,
+    gravity_z) (N). ``spin_mass`` is I / R² (kg). The pin's friction along its axis,
+    ``pin_z_force`` (N), is the caller's: on the plate the motion does not fix it (the two
+    contacts hold the ball between them along z: it is the spring's, held); on the pin alone
+    it is m I / (I + m R²) (R θ' ω_n - g_z) (see :func:`_roll_rates`).
 
     Returns (the pin's normal force, its friction along t, the plate's normal force, its
-    friction along t and along n)."""
+    friction along t and along n; the plate's are 0 off the plate)."""
     centripetal = speed * speed / distance
+    if not on_plate:
+        return -(gravity_x * nx + gravity_y * ny) - mass * centripetal, -spin_mass * acceleration, 0.0, 0.0, 0.0
     pin_normal = -(gravity_x * nx + gravity_y * ny) - (mass + spin_mass) * centripetal - pin_z_force
     return (pin_normal, -spin_mass * acceleration, -gravity_z - pin_z_force, -spin_mass * acceleration,
             spin_mass * centripetal + pin_z_force)
@@ -524,8 +541,10 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
         :data:`ROLL_GRIP` of Coulomb's limit at both contacts (:func:`_roll_forces`) and
         nothing else is within reach; the springs' ringing about the roll's forces, normal
         and tangential, is held meanwhile, if it is as small as a collapsed hop. On a tilted
-        board the ball spends most of its stepped time so; a vertical board never presses
-        on a plate, and nothing changes there.
+        board the ball spends most of its stepped time so. On a vertical board, where no
+        weight presses the ball into a plate, the same for a roll on a pin alone, with the
+        rolling mass m + I / R² and the spin about the pin-to-centre line traded with the
+        motion along the pin's axis (:func:`_roll_rates`).
     history : ndarray, shape (9, max_samples), float32
         A row per variable of :data:`galton.state.STATE` (so a stored variable's chunk is
         copied out of it row by row), filled with the state at t = 0, s dt, 2 s dt, ... up
@@ -570,9 +589,13 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
     inverse_rolling_mass = 1.0 / (1.0 + 2.0 * spin_mass / mass)
     tangential_mass = mass / (1.0 + mass / spin_mass)
     pin_restitution = math.sqrt(k1 / pin_k2)
-    roll_ready = (slide and weight_z > 0.0 and math.isnan(geometry[13]) and pins[4] == LATCHING_SPRING
-                  and plate[4] == LATCHING_SPRING and pin_k_t > 0.0 and plate_k_t > 0.0 and pins[3] == 0.0
-                  and plate[3] == 0.0)
+    alone_inverse_rolling_mass = 1.0 / (1.0 + spin_mass / mass)
+    axial_share = tangential_mass / mass
+    pin_ready = slide and math.isnan(geometry[13]) and pins[4] == LATCHING_SPRING and pin_k_t > 0.0 and pins[3] == 0.0
+    roll_ready = pin_ready and weight_z > 0.0 and plate[4] == LATCHING_SPRING and plate_k_t > 0.0 and plate[3] == 0.0
+    # On the pin alone only where no weight presses the ball into a plate: on a tilted board a
+    # ball off the plate beside a pin is between two hops, back on the plate within milliseconds.
+    pin_roll_ready = pin_ready and material[5] == 0.0
 
     x, y, z, vx, vy, vz, wx, wy, wz = (initial[0], initial[1], initial[2], initial[3], initial[4], initial[5],
                                        initial[6], initial[7], initial[8])
@@ -697,15 +720,18 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 if y < exit_y or step >= max_steps:
                     break
             roll_wait -= 1
-            rolling = (roll_wait <= 0 and roll_ready and min_slip < 0.0 and not hops
-                       and (contacts[0, 4] >= 0.0) != (contacts[1, 4] >= 0.0)
-                       and contacts[2, 0] > 0.0 and contacts[3, 0] == 0.0 and contacts[4, 0] == 0.0
-                       and contacts[5, 0] == 0.0 and step % steps_per_sample != 0)
+            on_plate = contacts[2, 0] > 0.0
+            rolling = (roll_wait <= 0 and (roll_ready if on_plate else pin_roll_ready) and min_slip < 0.0
+                       and not hops and (contacts[0, 4] >= 0.0) != (contacts[1, 4] >= 0.0)
+                       and contacts[3, 0] == 0.0 and contacts[4, 0] == 0.0 and contacts[5, 0] == 0.0
+                       and step % steps_per_sample != 0)
             if rolling:
                 pin_slot = 0 if contacts[0, 4] >= 0.0 else 1
                 pin_row, pin_x, pin_y, rolling = _pin_of(contacts[pin_slot, 4], board)  # a lattice pin: its
                 # neighbours in the row are a pitch away
                 roll_wait = ROLL_RETRY
+                rolling_mass = inverse_rolling_mass if on_plate else alone_inverse_rolling_mass
+                share = 0.0 if on_plate else axial_share
             while rolling:
                 # The state as a roll without slip (speed along t) and what rings about it, held.
                 dx, dy = x - pin_x, y - pin_y
@@ -714,19 +740,25 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 nx, ny = dx * inverse_distance, dy * inverse_distance
                 tan_x, tan_y = -ny, nx
                 speed = vx * tan_x + vy * tan_y
+                spin_n = wx * nx + wy * ny
                 spring_z = contacts[pin_slot, 3]
-                pin_z_force = -pin_k_t * spring_z
-                acceleration = (material[3] * tan_x + material[4] * tan_y) * inverse_rolling_mass
+                acceleration = (material[3] * tan_x + material[4] * tan_y) * rolling_mass
+                pin_z_force = (-pin_k_t * spring_z if on_plate else
+                               tangential_mass * (radius * speed * inverse_distance * spin_n - material[5]))
                 pin_normal, pin_t, plate_normal, plate_force_t, plate_force_n = _roll_forces(
-                    nx, ny, speed, acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass, distance, pin_z_force)
+                    nx, ny, speed, acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass, distance,
+                    pin_z_force, on_plate)
                 pin_grip = math.sqrt(pin_t * pin_t + pin_z_force * pin_z_force)
                 plate_grip = math.sqrt(plate_force_t * plate_force_t + plate_force_n * plate_force_n)
                 if not (pin_normal > 0.0 and pin_grip <= ROLL_GRIP * pin_mu * pin_normal
-                        and plate_grip <= ROLL_GRIP * plate_mu * plate_normal):
+                        and (not on_plate or plate_grip <= ROLL_GRIP * plate_mu * plate_normal)):
                     break  # the roll needs more friction than is sure (or the ball leaves the pin)
                 radial_speed = vx * nx + vy * ny
-                spin_t = (wx + speed * tan_y / radius) * tan_x + (wy - speed * tan_x / radius) * tan_y
-                spin_n = (wx + speed * tan_y / radius) * nx + (wy - speed * tan_x / radius) * ny
+                # The spin less the roll's: on the plate ω = (-v_y, v_x, v_t) / R; on the pin
+                # alone ω_t = -v_z / R and ω_n is the roll's own.
+                spin_t = ((wx + speed * tan_y / radius) * tan_x + (wy - speed * tan_x / radius) * tan_y if on_plate
+                          else wx * tan_x + wy * tan_y + vz / radius)
+                spin_n_held = (wx + speed * tan_y / radius) * nx + (wy - speed * tan_x / radius) * ny
                 spin_z = wz - speed / radius
                 spring_t = contacts[pin_slot, 1] * tan_x + contacts[pin_slot, 2] * tan_y
                 spring_n = contacts[pin_slot, 1] * nx + contacts[pin_slot, 2] * ny
@@ -741,23 +773,27 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 pin_overlap, pin_max = reach - distance, contacts[pin_slot, 0]
                 pin_ring = math.sqrt((pin_k2 * (pin_overlap - pin_max * (1.0 - k1 / pin_k2)) - pin_normal) ** 2
                                      + pin_k2 * mass * radial_speed * radial_speed)
-                plate_overlap, plate_max = radius - z, contacts[2, 0]
-                plate_ring = math.sqrt((plate_k2 * (plate_overlap - plate_max * (1.0 - k1 / plate_k2)) - plate_normal) ** 2
-                                       + plate_k2 * mass * vz * vz)
                 slip_t, slip_z = speed - radius * wz, vz - radius * (wx * ny - wy * nx)
-                slip_x, slip_y = vx - radius * wy, vy + radius * wx
-                if not (pin_normal < k1 * pin_max and plate_normal < k1 * plate_max
+                if not (pin_normal < k1 * pin_max
                         and pin_ring * pin_ring - pin_normal * pin_normal
                         <= pin_k2 * mass * _collapse_speed2(pin_normal / mass, pin_restitution, pin_mu)
-                        and plate_ring * plate_ring - plate_normal * plate_normal
-                        <= plate_k2 * mass * _collapse_speed2(plate_normal / mass, restitution, plate_mu)
                         and (slip_t * slip_t + slip_z * slip_z) * tangential_mass
-                        <= 2.0 * COLLAPSE_SHIFT * pin_mu * pin_normal
-                        and (slip_x * slip_x + slip_y * slip_y) * tangential_mass
-                        <= 2.0 * COLLAPSE_SHIFT * plate_mu * plate_normal):
+                        <= 2.0 * COLLAPSE_SHIFT * pin_mu * pin_normal):
                     break
+                if on_plate:
+                    plate_overlap, plate_max = radius - z, contacts[2, 0]
+                    plate_ring = math.sqrt((plate_k2 * (plate_overlap - plate_max * (1.0 - k1 / plate_k2))
+                                            - plate_normal) ** 2 + plate_k2 * mass * vz * vz)
+                    slip_x, slip_y = vx - radius * wy, vy + radius * wx
+                    if not (plate_normal < k1 * plate_max
+                            and plate_ring * plate_ring - plate_normal * plate_normal
+                            <= plate_k2 * mass * _collapse_speed2(plate_normal / mass, restitution, plate_mu)
+                            and (slip_x * slip_x + slip_y * slip_y) * tangential_mass
+                            <= 2.0 * COLLAPSE_SHIFT * plate_mu * plate_normal):
+                        break
                 # Nothing else within reach over the substep: the other rows' nearest pins, the
-                # row's next pins (a pitch away), the walls (their half pins), the exit line.
+                # row's next pins (a pitch away), the walls (their half pins), the exit line, and
+                # off the plate the plates.
                 other_gap = pitch - 2.0 * reach
                 across = (x - centre_x) * inverse_pitch
                 for row in (pin_row - 1, pin_row + 1):
@@ -766,53 +802,76 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                                                                             y + row * row_spacing, board)
                         if candidate:
                             other_gap = min(other_gap, math.sqrt(distance2) - reach)
+                bound = in_plane_gravity + 2.0 * speed * speed * inverse_distance
+                if not on_plate:
+                    other_gap = min(other_gap, z - radius, plate_gap - radius - z)
+                    bound += 2.0 * (abs(material[5]) + radius * abs(speed * inverse_distance * spin_n))
                 substep = min(SLIDE_STEPS, max_steps - step, steps_per_sample - step % steps_per_sample,
                               _contact_free_steps(other_gap, x - reach, width - reach - x, y - exit_y, math.inf, vx, vy,
-                                                  0.0, in_plane_gravity + 2.0 * speed * speed * inverse_distance, dt,
-                                                  max_steps))
+                                                  0.0 if on_plate else vz, bound, dt, max_steps))
                 if speed != 0.0:
                     substep = min(substep, int(ROLL_TURN * distance / (abs(speed) * dt)))
                 if substep < 2:
                     break
                 h = substep * dt
                 angle = math.atan2(ny, nx)
-                rate_a1, rate_u1 = _roll_rates(angle, speed, material[3], material[4], inverse_distance,
-                                               inverse_rolling_mass)
-                rate_a2, rate_u2 = _roll_rates(angle + 0.5 * h * rate_a1, speed + 0.5 * h * rate_u1, material[3],
-                                               material[4], inverse_distance, inverse_rolling_mass)
-                rate_a3, rate_u3 = _roll_rates(angle + 0.5 * h * rate_a2, speed + 0.5 * h * rate_u2, material[3],
-                                               material[4], inverse_distance, inverse_rolling_mass)
-                rate_a4, rate_u4 = _roll_rates(angle + h * rate_a3, speed + h * rate_u3, material[3], material[4],
-                                               inverse_distance, inverse_rolling_mass)
+                gx, gy, gz = material[3], material[4], material[5]
+                rate_a1, rate_u1, rate_z1, rate_n1 = _roll_rates(angle, speed, vz, spin_n, gx, gy, gz, inverse_distance,
+                                                                 rolling_mass, share, radius)
+                speed2, vz2 = speed + 0.5 * h * rate_u1, vz + 0.5 * h * rate_z1
+                rate_a2, rate_u2, rate_z2, rate_n2 = _roll_rates(
+                    angle + 0.5 * h * rate_a1, speed2, vz2, spin_n + 0.5 * h * rate_n1, gx, gy, gz, inverse_distance,
+                    rolling_mass, share, radius)
+                speed3, vz3 = speed + 0.5 * h * rate_u2, vz + 0.5 * h * rate_z2
+                rate_a3, rate_u3, rate_z3, rate_n3 = _roll_rates(
+                    angle + 0.5 * h * rate_a2, speed3, vz3, spin_n + 0.5 * h * rate_n2, gx, gy, gz, inverse_distance,
+                    rolling_mass, share, radius)
+                speed4, vz4 = speed + h * rate_u3, vz + h * rate_z3
+                rate_a4, rate_u4, rate_z4, rate_n4 = _roll_rates(
+                    angle + h * rate_a3, speed4, vz4, spin_n + h * rate_n3, gx, gy, gz, inverse_distance,
+                    rolling_mass, share, radius)
                 end_angle = angle + h / 6.0 * (rate_a1 + 2.0 * rate_a2 + 2.0 * rate_a3 + rate_a4)
                 end_speed = speed + h / 6.0 * (rate_u1 + 2.0 * rate_u2 + 2.0 * rate_u3 + rate_u4)
+                end_vz = vz + h / 6.0 * (rate_z1 + 2.0 * rate_z2 + 2.0 * rate_z3 + rate_z4)
+                end_spin_n = spin_n + h / 6.0 * (rate_n1 + 2.0 * rate_n2 + 2.0 * rate_n3 + rate_n4)
                 end_nx, end_ny = math.cos(end_angle), math.sin(end_angle)
                 end_tan_x, end_tan_y = -end_ny, end_nx
-                end_acceleration = _roll_rates(end_angle, end_speed, material[3], material[4], inverse_distance,
-                                               inverse_rolling_mass)[1]
+                end_acceleration = _roll_rates(end_angle, end_speed, end_vz, end_spin_n, gx, gy, gz, inverse_distance,
+                                               rolling_mass, share, radius)[1]
+                end_pin_z_force = (pin_z_force if on_plate else
+                                   tangential_mass * (radius * end_speed * inverse_distance * end_spin_n - gz))
                 end_pin_normal, end_pin_t, end_plate_normal, end_plate_force_t, end_plate_force_n = _roll_forces(
                     end_nx, end_ny, end_speed, end_acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass,
-                    distance, pin_z_force)
+                    distance, end_pin_z_force, on_plate)
                 end_overlap = pin_overlap + (end_pin_normal - pin_normal) / pin_k2
                 if not (end_overlap < pin_max and end_pin_normal > 0.0 and end_pin_normal < k1 * pin_max
-                        and math.sqrt(end_pin_t * end_pin_t + pin_z_force * pin_z_force)
+                        and math.sqrt(end_pin_t * end_pin_t + end_pin_z_force * end_pin_z_force)
                         <= ROLL_GRIP * pin_mu * end_pin_normal
-                        and math.sqrt(end_plate_force_t * end_plate_force_t + end_plate_force_n * end_plate_force_n)
-                        <= ROLL_GRIP * plate_mu * plate_normal):
+                        and (not on_plate or math.sqrt(end_plate_force_t * end_plate_force_t
+                                                       + end_plate_force_n * end_plate_force_n)
+                             <= ROLL_GRIP * plate_mu * plate_normal)):
                     break  # the grip could fail within it: step
                 end_distance = reach - end_overlap
                 x, y = pin_x + end_distance * end_nx, pin_y + end_distance * end_ny
                 vx, vy = end_speed * end_tan_x + radial_speed * end_nx, end_speed * end_tan_y + radial_speed * end_ny
-                wx = -end_speed * end_tan_y / radius + spin_t * end_tan_x + spin_n * end_nx
-                wy = end_speed * end_tan_x / radius + spin_t * end_tan_y + spin_n * end_ny
+                if on_plate:
+                    wx = -end_speed * end_tan_y / radius + spin_t * end_tan_x + spin_n_held * end_nx
+                    wy = end_speed * end_tan_x / radius + spin_t * end_tan_y + spin_n_held * end_ny
+                else:
+                    z += h / 6.0 * (vz + 2.0 * vz2 + 2.0 * vz3 + vz4)
+                    vz = end_vz
+                    wx = (spin_t - end_vz / radius) * end_tan_x + end_spin_n * end_nx
+                    wy = (spin_t - end_vz / radius) * end_tan_y + end_spin_n * end_ny
+                    contacts[pin_slot, 3] = spring_z - (end_pin_z_force - pin_z_force) / pin_k_t
                 wz = end_speed / radius + spin_z
                 spring_t -= (end_pin_t - pin_t) / pin_k_t
                 contacts[pin_slot, 1] = spring_t * end_tan_x + spring_n * end_nx
                 contacts[pin_slot, 2] = spring_t * end_tan_y + spring_n * end_ny
-                plate_t -= (end_plate_force_t - plate_force_t) / plate_k_t
-                plate_n -= (end_plate_force_n - plate_force_n) / plate_k_t
-                contacts[2, 1] = plate_t * end_tan_x + plate_n * end_nx
-                contacts[2, 2] = plate_t * end_tan_y + plate_n * end_ny
+                if on_plate:
+                    plate_t -= (end_plate_force_t - plate_force_t) / plate_k_t
+                    plate_n -= (end_plate_force_n - plate_force_n) / plate_k_t
+                    contacts[2, 1] = plate_t * end_tan_x + plate_n * end_nx
+                    contacts[2, 2] = plate_t * end_tan_y + plate_n * end_ny
                 step, until_sample, samples, fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = (
                     _end_substep(substep, step, until_sample, samples, steps_per_sample, x, y, z, vx, vy, vz, wx, wy,
                                  wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt, contacts, history))
