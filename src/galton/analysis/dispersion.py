@@ -3,9 +3,11 @@
 Inputs are displacements from the release point (m), times (s) and heights (m).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 #: Points of the radial curve used in its fit: those with N / N0 at most this.
 RADIAL_FIT_FRACTION = 0.95
@@ -124,23 +126,38 @@ def _slope_stderr(radius, resamples=RADIAL_BOOTSTRAP, largest=RADIAL_BOOTSTRAP_S
     return float(np.std(np.concatenate(slopes), ddof=1) * np.sqrt(size / len(radius)))
 
 
+@njit(cache=True)
 def _radial_slopes(radii):
     """The radial fit's slope (m²) of each row of ``radii`` (sorted radii, m), with ties as
-    :func:`_radial_fit` counts them: N(r) counts the drops strictly inside r."""
-    n0 = radii.shape[1]
-    first = np.ones(radii.shape, dtype=bool)
-    first[:, 1:] = radii[:, 1:] != radii[:, :-1]
-    inside = np.maximum.accumulate(np.where(first, np.arange(n0), 0), axis=1)
-    x = np.log(n0 / (n0 - inside))
-    y = radii**2
-    weight = (inside / n0 <= RADIAL_FIT_FRACTION).astype(float)
-    count = weight.sum(axis=1, keepdims=True)
-    dx = x - (weight * x).sum(axis=1, keepdims=True) / count
-    dy = y - (weight * y).sum(axis=1, keepdims=True) / count
-    sxx = (weight * dx * dx).sum(axis=1)
-    if not np.all(sxx > 0):  # as _line refuses them
-        raise ValueError("cannot fit a line: all x values are identical")
-    return (weight * dx * dy).sum(axis=1) / sxx
+    :func:`_radial_fit` counts them: N(r) counts the drops strictly inside r. One pass per
+    row over the fitted points, not a dozen over arrays of every resample: the bootstrap of a
+    2000-drop ensemble took 8.9 ms so in NumPy, most of a c sweep's analysis."""
+    rows, n0 = radii.shape
+    slopes = np.empty(rows)
+    log_ratio = np.empty(n0)
+    for row in range(rows):
+        inside = 0
+        count = 0
+        sum_x = sum_y = 0.0
+        for j in range(n0):
+            if j > 0 and radii[row, j] != radii[row, j - 1]:
+                inside = j
+            if inside / n0 > RADIAL_FIT_FRACTION:
+                break  # inside only grows: no later point is fitted
+            log_ratio[j] = math.log(n0 / (n0 - inside))
+            sum_x += log_ratio[j]
+            sum_y += radii[row, j] ** 2
+            count += 1
+        mean_x, mean_y = sum_x / count, sum_y / count
+        sxx = sxy = 0.0
+        for j in range(count):
+            dx = log_ratio[j] - mean_x
+            sxx += dx * dx
+            sxy += dx * (radii[row, j] ** 2 - mean_y)
+        if not sxx > 0.0:  # as _line refuses them
+            raise ValueError("cannot fit a line: all x values are identical")
+        slopes[row] = sxy / sxx
+    return slopes
 
 
 def variance_diffusion(displacement, residence_time):
