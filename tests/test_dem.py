@@ -350,7 +350,8 @@ def test_halving_dt_changes_ensemble_by_less_than_its_errors(integrator):
 
 
 @pytest.mark.parametrize("preset, integrator", [("njit-90", "hybrid"), ("njit-70", "hybrid"),
-                                                ("njit-70", "hybrid-sliding")])
+                                                ("njit-70", "hybrid-sliding"),
+                                                ("njit-90-reference", "hybrid-sliding")])  # rolls on a pin alone
 def test_hybrid_and_fixed_ensembles_agree_on_a_small_board(preset, integrator):
     # The chaotic flight turns rounding into different drops, so the two agree as ensembles:
     # within 3 combined standard errors (a 0.3 % chance per quantity of a false alarm).
