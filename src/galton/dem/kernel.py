@@ -465,14 +465,15 @@ def board_contacts(x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y,
 
 
 @njit(cache=True, inline="always")
-def _end_substep(substep, step, until_sample, samples, steps_per_sample, x, y, z, vx, vy, vz, wx, wy, wz, board,
-                 gravity_x, gravity_y, gravity_z, k1, table, inertia, dt, contacts, history):
+def _end_substep(substep, step, until_sample, samples, pin_contacts, wall_contacts, steps_per_sample, x, y, z, vx,
+                 vy, vz, wx, wy, wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt, contacts, history):
     """The end of a slide's or a roll's substep of ``substep`` steps, at the state reached:
     the steps counted, the forces there (:func:`board_contacts`, each contact's history
-    updated), and the sample recorded where the substep ended on the sample grid.
+    updated, the contacts it begins counted), and the sample recorded where the substep
+    ended on the sample grid.
 
-    Returns (step, until_sample, samples, fx, fy, fz, tx, ty, tz, in_contact, nearest2,
-    new_pin_contacts, new_wall_contacts)."""
+    Returns (step, until_sample, samples, pin_contacts, wall_contacts, fx, fy, fz, tx, ty,
+    tz, in_contact, nearest2)."""
     step += substep
     until_sample -= substep
     fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = board_contacts(
@@ -481,7 +482,8 @@ def _end_substep(substep, step, until_sample, samples, steps_per_sample, x, y, z
         _record(history, samples, x, y, z, vx, vy, vz, wx, wy, wz)
         samples += 1
         until_sample = steps_per_sample
-    return step, until_sample, samples, fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls
+    return (step, until_sample, samples, pin_contacts + new_pins, wall_contacts + new_walls, fx, fy, fz, tx, ty, tz,
+            in_contact, nearest2)
 
 
 @njit(cache=True)
@@ -712,11 +714,10 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 x += 0.5 * h * (vx + end_vx)
                 y += 0.5 * h * (vy + end_vy)
                 vx, vy, wx, wy = end_vx, end_vy, end_wx, end_wy
-                step, until_sample, samples, fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = (
-                    _end_substep(substep, step, until_sample, samples, steps_per_sample, x, y, z, vx, vy, vz, wx, wy,
-                                 wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt, contacts, history))
-                pin_contacts += new_pins
-                wall_contacts += new_walls
+                (step, until_sample, samples, pin_contacts, wall_contacts, fx, fy, fz, tx, ty, tz, in_contact,
+                 nearest2) = _end_substep(substep, step, until_sample, samples, pin_contacts, wall_contacts,
+                                          steps_per_sample, x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y,
+                                          gravity_z, k1, table, inertia, dt, contacts, history)
                 if y < exit_y or step >= max_steps:
                     break
             roll_wait -= 1
@@ -872,11 +873,10 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                     plate_n -= (end_plate_force_n - plate_force_n) / plate_k_t
                     contacts[2, 1] = plate_t * end_tan_x + plate_n * end_nx
                     contacts[2, 2] = plate_t * end_tan_y + plate_n * end_ny
-                step, until_sample, samples, fx, fy, fz, tx, ty, tz, in_contact, nearest2, new_pins, new_walls = (
-                    _end_substep(substep, step, until_sample, samples, steps_per_sample, x, y, z, vx, vy, vz, wx, wy,
-                                 wz, board, gravity_x, gravity_y, gravity_z, k1, table, inertia, dt, contacts, history))
-                pin_contacts += new_pins
-                wall_contacts += new_walls
+                (step, until_sample, samples, pin_contacts, wall_contacts, fx, fy, fz, tx, ty, tz, in_contact,
+                 nearest2) = _end_substep(substep, step, until_sample, samples, pin_contacts, wall_contacts,
+                                          steps_per_sample, x, y, z, vx, vy, vz, wx, wy, wz, board, gravity_x, gravity_y,
+                                          gravity_z, k1, table, inertia, dt, contacts, history)
                 if y < exit_y or step >= max_steps:
                     break
     final[0], final[1], final[2], final[3], final[4], final[5] = x, y, z, vx, vy, vz
