@@ -8,6 +8,14 @@ contact slot); near a wall with half pins, the row's wall pin stands in for the 
 it replaced. Contact slots: 0, 1 pins (by row parity), 2 back plate, 3 cover plate,
 4 left wall, 5 right wall; each keeps δ_max and a tangential spring while it lasts, and
 takes its material from the surface table (rows: pins, back plate, cover plate, walls).
+
+Which helpers Numba inlines into the kernel's own code (``inline="always"``) is a matter of
+compile time, not speed: the contact force (:func:`_contact`, eight call sites once
+:func:`board_contacts` is inlined) and the helpers on scalars alone are compiled once, as
+functions of their own, which LLVM still inlines where that pays. Inlined, they made Numba's
+passes over :func:`simulate_drop` (inlining, SSA, type inference) take 50 s of a first run's
+55 s of compilation here, against 18 s; the drops come out bit for bit the same, as fast.
+``board_contacts`` stays inlined: as a call it took 15-30 % longer per step.
 """
 
 import math
@@ -55,7 +63,7 @@ ROLL_RETRY = 16
 ROLL_TURN = 0.02
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _contact(slot, overlap, nx, ny, nz, vx, vy, vz, wx, wy, wz, history, k1, surface, radius, inertia,
              dt, fx_sum, fy_sum, fz_sum, tx_sum, ty_sum, tz_sum):
     """Add the force and torque of one touching contact (overlap > 0) to the running sums;
@@ -102,7 +110,7 @@ def _release(slot, history):
         history[slot, 3] = 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _contact_free_steps(pin_gap, left_gap, right_gap, back_gap, cover_gap, vx, vy, vz, gravity, dt, max_steps):
     """Steps the sphere provably stays out of contact, under gravity alone.
 
@@ -119,7 +127,7 @@ def _contact_free_steps(pin_gap, left_gap, right_gap, back_gap, cover_gap, vx, v
     return int(steps) if steps > 0.0 else 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _half_kick(vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, half_over_mass, half_over_inertia):
     """Velocities after half a time step of force and torque (velocity Verlet)."""
     return (vx + half_over_mass * fx, vy + half_over_mass * fy, vz + half_over_mass * fz,
@@ -158,7 +166,7 @@ def _fly(steps, dt, x, y, z, vx, vy, vz, wx, wy, wz, ax, ay, az, history, sample
             vx + ax * t, vy + ay * t, vz + az * t, samples, until_sample)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _slide_rates(vx, vy, wx, wy, gx, gy, friction, spin, rolling, radius):
     """Rates of a sphere sliding on the back plate (normal +z): in-plane gravity (gx, gy)
     (m/s²), Coulomb friction ``friction`` (m/s², μ N / m) against the slip of its contact
@@ -214,7 +222,7 @@ def _slides(contacts, z, vz, vx, vy, wx, wy, radius, mass, k1, plate, weight_z, 
     return (min_slip, hops) if ux * ux + uy * uy >= min_slip * min_slip else (-1.0, False)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _collapse_speed2(normal_gravity, restitution, mu):
     """The square of the fastest landing (m²/s²) whose hops on a contact pressed at
     ``normal_gravity`` (m/s², > 0) are collapsed (:data:`COLLAPSE_SHIFT`): landing at v, the
@@ -227,7 +235,7 @@ def _collapse_speed2(normal_gravity, restitution, mu):
     return speed2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _pin_of(pin, board):
     """The pin whose id (see :func:`board_contacts`) is ``pin``: its row, its axis (x, y) (m),
     and whether it is of the lattice (not a wall's half pin)."""
@@ -243,7 +251,7 @@ def _pin_of(pin, board):
     return row, pin_x, -row * row_spacing, lattice
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _roll_rates(angle, speed, axial_speed, spin_n, gx, gy, gz, inverse_distance, inverse_rolling_mass, axial_share,
                 radius):
     """Rates of a sphere rolling without slip around a pin at ``angle`` (rad; the
@@ -266,7 +274,7 @@ def _roll_rates(angle, speed, axial_speed, spin_n, gx, gy, gz, inverse_distance,
     return turn, along, gz + axial_share * (radius * turn * spin_n - gz), -turn * axial_speed / radius
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _roll_forces(nx, ny, speed, acceleration, gravity_x, gravity_y, gravity_z, mass, spin_mass, distance, pin_z_force,
                  on_plate):
     """The contact forces (N) on a sphere rolling without slip around a pin (normal (nx, ny)
@@ -307,7 +315,7 @@ def board_scalars(geometry):
             int(geometry[14]), int(geometry[15]), 1.0 / row_spacing, 1.0 / pitch, reach * reach)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _row_pin(row, across, x, z, dy, board):
     """The pin of row ``row`` (within the board's rows) nearest the sphere at (x, z) (m),
     ``across`` = (x - centre_x) / pitch and ``dy`` its height above the row's line (m): a
