@@ -44,7 +44,9 @@ def run_once(source, arguments, writes, scratch):
     A study's simulation time is its DEM ensembles' kernel time (their ``wall_time_s``)."""
     out = Path(scratch) / "out"
     shutil.rmtree(out, ignore_errors=True)
-    env = {**os.environ, "PYTHONPATH": str(source)}
+    # Python writes each module's bytecode once, as it does for a user: a shell that forbids
+    # it (PYTHONDONTWRITEBYTECODE) would have every run compile galton's sources again.
+    env = {**{k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}, "PYTHONPATH": str(source)}
     command = [sys.executable, "-m", "galton", *arguments] + (["--out", str(out)] if writes else [])
     started = time.perf_counter()
     subprocess.run(command, env=env, check=True, capture_output=True, text=True)
