@@ -10,7 +10,8 @@ table: best of ``--repeat`` runs, and the target of issue 20 (2 x simulation + 1
 
 Run by hand: ``python benchmarks/bench_whole.py [--previous REV] [--repeat N] [--only NAME]``
 (``--only study`` for the reference study, whose simulation time is its four DEM
-ensembles' kernel time).
+ensembles' kernel time; ``--only "first run"`` for the main job with an empty Numba cache,
+as on a fresh install, compiling its kernels).
 """
 
 import argparse
@@ -34,19 +35,28 @@ COMMANDS = {
     "galton run --preset njit-70 --drops 300": (["run", "--preset", "njit-70", "--drops", "300", "--no-progress"], "run"),
     "galton map --drops 1000000": (["map", "--drops", "1000000"], "run"),
     "galton study reference": (["study", "reference"], "study"),
+    "galton run, first run (Numba compiling)": (["run", "--no-progress"], "run"),
 }
 #: Commands run only when ``--only`` names them (the study takes minutes a run).
-LONG = ("galton study reference",)
+LONG = ("galton study reference", "galton run, first run (Numba compiling)")
+#: Commands run each time with an empty Numba cache, as on a fresh install: what the
+#: README's first command waits for.
+COLD = ("galton run, first run (Numba compiling)",)
 
 
-def run_once(source, arguments, writes, scratch):
+def run_once(source, arguments, writes, scratch, cold=False):
     """(whole wall time, recorded simulation time or None) of one command in a fresh process.
-    A study's simulation time is its DEM ensembles' kernel time (their ``wall_time_s``)."""
+    A study's simulation time is its DEM ensembles' kernel time (their ``wall_time_s``).
+    ``cold``: with an empty Numba cache, so that it compiles every kernel it calls."""
     out = Path(scratch) / "out"
     shutil.rmtree(out, ignore_errors=True)
+    cache = Path(scratch) / "numba-cache"
+    shutil.rmtree(cache, ignore_errors=True)
     # Python writes each module's bytecode once, as it does for a user: a shell that forbids
     # it (PYTHONDONTWRITEBYTECODE) would have every run compile galton's sources again.
     env = {**{k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}, "PYTHONPATH": str(source)}
+    if cold:
+        env["NUMBA_CACHE_DIR"] = str(cache)
     command = [sys.executable, "-m", "galton", *arguments] + (["--out", str(out)] if writes else [])
     started = time.perf_counter()
     subprocess.run(command, env=env, check=True, capture_output=True, text=True)
@@ -76,11 +86,13 @@ def main():
             rows = []
             for name, (arguments, writes) in chosen.items():
                 best = {}
+                cold = name in COLD
                 for label, source in versions.items():
-                    run_once(source, arguments, writes, scratch)  # compiles or loads the Numba caches
+                    if not cold:
+                        run_once(source, arguments, writes, scratch)  # compiles or loads the Numba caches
                 for _ in range(args.repeat):
                     for label, source in versions.items():  # alternated, so both see the machine alike
-                        whole, simulation = run_once(source, arguments, writes, scratch)
+                        whole, simulation = run_once(source, arguments, writes, scratch, cold)
                         if label not in best or whole < best[label][0]:
                             best[label] = (whole, simulation)
                 rows.append((name, *best["this"], *best["previous"]))
