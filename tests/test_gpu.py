@@ -213,7 +213,7 @@ def test_gpu_kernels_compile_to_ptx(monkeypatch):
     f2, i2, f1, i1, f8, i8 = float64[:, ::1], int64[:, ::1], float64[::1], int64[::1], float64, int64
     pour = {"_drift_and_link": (f2, f2, i2, i2, i1, f1, f1, f8, i8),
             "_forces": (f2, f2, f2, f2, i1, i2, i2, f1, f1, f1, f1, f2, f1, f8, f8, i8),
-            "_kick_and_account": (f2, f2, i2, f1, f2, i1, f1, f1, i8),
+            "_kick_and_account": (f2, f2, i2, f1, f2, i1, f1, f1, f1, i8),
             "_release": (f2, f2, f2, f2, i1, i2, i2, i1, i1, f1, f1, f1, f1, f2, f1, f8, f8, i8),
             "_write_frame": (f2, i2, float32[:, :, ::1], i8)}
     for name, signature in pour.items():
