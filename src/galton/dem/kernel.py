@@ -236,6 +236,22 @@ def _collapse_speed2(normal_gravity, restitution, mu):
 
 
 @njit(cache=True)
+def _ringing_held(k1, k2, mass, tangential_mass, overlap, max_overlap, normal, normal_speed, slip2, restitution, mu):
+    """Whether a latching contact's ringing about a roll's steady normal force ``normal``
+    (N) may be held through the roll's substeps (as a slide holds the plate's normal
+    oscillation): it must matter as little as a collapsed hop (:data:`COLLAPSE_SHIFT`). The
+    spring's ringing (force amplitude about ``normal``, from the ``overlap`` and its rate
+    ``normal_speed``, m and m/s, on the unloading line of δ_max ``max_overlap``) must lift the
+    ball no faster than hops that are collapsed, and the contact point's slip (``slip2``,
+    m²/s²) must be one that friction would stop within that shift."""
+    ring = math.sqrt((k2 * (overlap - max_overlap * (1.0 - k1 / k2)) - normal) ** 2
+                     + k2 * mass * normal_speed * normal_speed)
+    return (normal < k1 * max_overlap
+            and ring * ring - normal * normal <= k2 * mass * _collapse_speed2(normal / mass, restitution, mu)
+            and slip2 * tangential_mass <= 2.0 * COLLAPSE_SHIFT * mu * normal)
+
+
+@njit(cache=True)
 def _pin_of(pin, board):
     """The pin whose id (see :func:`board_contacts`) is ``pin``: its row, its axis (x, y) (m),
     and whether it is of the lattice (not a wall's half pin)."""
@@ -773,33 +789,17 @@ def simulate_drop(initial, geometry, material, surface, dt, steps_per_sample, ma
                 spring_n = contacts[pin_slot, 1] * nx + contacts[pin_slot, 2] * ny
                 plate_t = contacts[2, 1] * tan_x + contacts[2, 2] * tan_y
                 plate_n = contacts[2, 1] * nx + contacts[2, 2] * ny
-                # What rings about the roll is held through its substeps (as a slide holds the
-                # plate's normal oscillation), so it must matter as little as a collapsed hop
-                # (COLLAPSE_SHIFT): each normal spring's ringing (force amplitude, N) must lift the
-                # ball no faster than hops that are collapsed, about a mean force on the unloading
-                # line; each contact point's slip must be one that friction would stop within that
-                # shift.
+                # What rings about the roll is held through its substeps, at each contact.
                 pin_overlap, pin_max = reach - distance, contacts[pin_slot, 0]
-                pin_ring = math.sqrt((pin_k2 * (pin_overlap - pin_max * (1.0 - k1 / pin_k2)) - pin_normal) ** 2
-                                     + pin_k2 * mass * radial_speed * radial_speed)
                 slip_t, slip_z = speed - radius * wz, vz - radius * (wx * ny - wy * nx)
-                if not (pin_normal < k1 * pin_max
-                        and pin_ring * pin_ring - pin_normal * pin_normal
-                        <= pin_k2 * mass * _collapse_speed2(pin_normal / mass, pin_restitution, pin_mu)
-                        and (slip_t * slip_t + slip_z * slip_z) * tangential_mass
-                        <= 2.0 * COLLAPSE_SHIFT * pin_mu * pin_normal):
+                if not _ringing_held(k1, pin_k2, mass, tangential_mass, pin_overlap, pin_max, pin_normal,
+                                     radial_speed, slip_t * slip_t + slip_z * slip_z, pin_restitution, pin_mu):
                     break
-                if on_plate:
-                    plate_overlap, plate_max = radius - z, contacts[2, 0]
-                    plate_ring = math.sqrt((plate_k2 * (plate_overlap - plate_max * (1.0 - k1 / plate_k2))
-                                            - plate_normal) ** 2 + plate_k2 * mass * vz * vz)
-                    slip_x, slip_y = vx - radius * wy, vy + radius * wx
-                    if not (plate_normal < k1 * plate_max
-                            and plate_ring * plate_ring - plate_normal * plate_normal
-                            <= plate_k2 * mass * _collapse_speed2(plate_normal / mass, restitution, plate_mu)
-                            and (slip_x * slip_x + slip_y * slip_y) * tangential_mass
-                            <= 2.0 * COLLAPSE_SHIFT * plate_mu * plate_normal):
-                        break
+                slip_x, slip_y = vx - radius * wy, vy + radius * wx
+                if on_plate and not _ringing_held(k1, plate_k2, mass, tangential_mass, radius - z, contacts[2, 0],
+                                                  plate_normal, vz, slip_x * slip_x + slip_y * slip_y, restitution,
+                                                  plate_mu):
+                    break
                 # Nothing else within reach over the substep: the other rows' nearest pins, the
                 # row's next pins (a pitch away), the walls (their half pins), the exit line, and
                 # off the plate the plates.
